@@ -21,7 +21,7 @@ PACKAGE = "copterlab"
 SRC = Path(__file__).resolve().parents[1] / "src" / PACKAGE
 
 LAYERS: dict[str, int] = {
-    "units": 0, "frames": 0, "errors": 0, "tomltable": 0,
+    "units": 0, "frames": 0, "errors": 0, "tomltable": 0, "jit": 0,
     "airframe": 1,
     "propulsion": 2, "actuators": 2,
     "dynamics": 3,

@@ -23,9 +23,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from copterlab.airframe.model import Airframe
+from copterlab.jit import kernel
 
 SAT_THRUST = 1
 SAT_ROLL = 2
@@ -105,14 +105,11 @@ def pack_allocation(airframe: Airframe) -> np.ndarray:
     return A
 
 
-# Kernels marked ``_nrt=False`` compile without numba's reference counting: they
-# allocate nothing and return no array, so the arrays they are passed need no
-# counting, and a call that passes arrays costs nothing extra (docs/performance.md).
-# A function compiled so passes the setting on to undecorated callees: call only
-# other such kernels or scalar helpers from them.
+# ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
+# or scalar helpers (copterlab/jit.py).
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def _solve(A: np.ndarray, w0: float, w1: float, w2: float, w3: float, thrust: np.ndarray,
            angle: np.ndarray) -> bool:
     """Unconstrained exact allocation of the wrench (w0, w1, w2, w3); fills rotor thrusts
@@ -155,7 +152,7 @@ def _solve(A: np.ndarray, w0: float, w1: float, w2: float, w3: float, thrust: np
     return ok
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def _largest_feasible(A: np.ndarray, w0: float, w1: float, w2: float, w3: float, d0: float,
                       d1: float, d2: float, d3: float, thrust: np.ndarray,
                       angle: np.ndarray) -> float:
@@ -174,7 +171,7 @@ def _largest_feasible(A: np.ndarray, w0: float, w1: float, w2: float, w3: float,
     return lo
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def allocate_scalar(A: np.ndarray, t_req: float, roll: float, pitch: float, yaw: float,
                     thrust: np.ndarray, angle: np.ndarray) -> int:
     """:func:`allocate` with the request as four scalars (what the controllers call)."""
@@ -212,14 +209,14 @@ def allocate_scalar(A: np.ndarray, t_req: float, roll: float, pitch: float, yaw:
     return flags
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def allocate(A: np.ndarray, w_req: np.ndarray, thrust: np.ndarray, angle: np.ndarray) -> int:
     """Allocate [thrust up (N), roll, pitch, yaw torque (N·m)] to rotor thrusts (N) and
     servo angles (rad), written into ``thrust`` and ``angle``. Returns saturation flags."""
     return allocate_scalar(A, w_req[0], w_req[1], w_req[2], w_req[3], thrust, angle)
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def thrust_to_speed(A: np.ndarray, thrust: np.ndarray, speed: np.ndarray) -> None:
     """Rotor speed (rad/s) for each rotor thrust (N): Ω = √(T/k)."""
     for i in range(int(A[A_NR])):

@@ -752,17 +752,11 @@ def _write_run(flight, folder: Path, *, plots: bool, run_dir: Path) -> None:
     """Everything a run folder holds: log.csv (+ log.parquet), summary.json, figures, report.
 
     ``folder`` is the temporary folder being written, ``run_dir`` its final name."""
-    flight.result.save(folder)
+    flight.result.save(folder, parquet=True)
     summary = flight.summary()
     summary["run_dir"] = str(run_dir)
     (folder / "summary.json").write_text(json.dumps(summary, indent=2,
                                                     default=_json_default) + "\n")
-    try:
-        import pyarrow  # noqa: F401
-
-        flight.result.save_parquet(folder / "log.parquet")
-    except ImportError:
-        pass
     if plots:
         from copterlab.plots import plot_run
         from copterlab.report import write_report

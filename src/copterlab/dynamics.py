@@ -30,7 +30,8 @@ from numba import njit
 
 from copterlab.actuators import motor_lag_rate, servo_rate
 from copterlab.airframe.model import IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_ROTOR, IDX_VEL, Airframe
-from copterlab.frames import axis_angle_rotate_scalar, quat_to_rotmat_scalar
+from copterlab.frames import quat_to_rotmat_scalar
+from copterlab.jit import kernel
 from copterlab.propulsion import (
     battery_current_of_motor,
     bus_voltage,
@@ -89,7 +90,12 @@ R_WMIN = 10
 R_WMAX = 11
 R_TAU = 12
 R_SERVO = 13  # index of the servo tilting this rotor, -1 if none
-ROTOR_STRIDE = 14
+# the servo-tilted axis in closed form, n(α) = a + b cos α + c sin α, with
+# a = e (e·n), b = n − a, c = e × n (e: the servo's tilt axis; zeros without a servo)
+R_TILT_A = 14  # 3
+R_TILT_B = 17  # 3
+R_TILT_C = 20  # 3
+ROTOR_STRIDE = 23
 
 # per-servo block
 S_ROTOR = 0  # 0-based rotor index
@@ -107,21 +113,27 @@ GEAR_STRIDE = 3
 CONTACT_VEL_EPS = 0.01
 
 
-# Kernels marked ``_nrt=False`` compile without numba's reference counting: they
-# allocate nothing and return no array, so the arrays they are passed need no
-# counting, and a call that passes arrays costs nothing extra (docs/performance.md).
-# A function compiled so passes the setting on to undecorated callees: call only
-# other such kernels or scalar helpers from them.
+# ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
+# or scalar helpers (copterlab/jit.py).
 
 
-@njit(cache=True, _nrt=False)
+@kernel
+def count(P: np.ndarray, slot: int) -> int:
+    """A count stored in P (rotors, servos, gear points), known to the compiler to be
+    >= 0: indices built from it then need no negative-index wraparound (an add, a
+    compare and a select per array access in the kernels)."""
+    n = int(P[slot])
+    return n if n > 0 else 0
+
+
+@kernel
 def servo_base(P: np.ndarray) -> int:
-    return P_GLOBAL_SIZE + int(P[P_N_ROTORS]) * ROTOR_STRIDE
+    return P_GLOBAL_SIZE + count(P, P_N_ROTORS) * ROTOR_STRIDE
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def gear_base(P: np.ndarray) -> int:
-    return servo_base(P) + int(P[P_N_SERVOS]) * SERVO_STRIDE
+    return servo_base(P) + count(P, P_N_SERVOS) * SERVO_STRIDE
 
 
 def pack_params(
@@ -193,6 +205,15 @@ def pack_params(
         P[o + R_WMAX] = r.speed_max_rad_s
         P[o + R_TAU] = r.time_constant_s
         P[o + R_SERVO] = servo_of_rotor.get(i, -1)
+        if i in servo_of_rotor:
+            s = airframe.servos[servo_of_rotor[i]]
+            e = np.asarray(s.tilt_axis, dtype=float)
+            e = e / np.linalg.norm(e)
+            n = P[o + R_AXIS : o + R_AXIS + 3].copy()
+            a = e * float(e @ n)
+            P[o + R_TILT_A : o + R_TILT_A + 3] = a
+            P[o + R_TILT_B : o + R_TILT_B + 3] = n - a
+            P[o + R_TILT_C : o + R_TILT_C + 3] = np.cross(e, n)
     sb = P_GLOBAL_SIZE + nr * ROTOR_STRIDE
     for j, s in enumerate(airframe.servos):
         o = sb + j * SERVO_STRIDE
@@ -214,19 +235,19 @@ def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def rotor_axis_body_scalar(P: np.ndarray, x: np.ndarray, i: int) -> tuple[float, float, float]:
     """Thrust direction of rotor i (0-based) in the body frame, servo tilt applied
     (a 3-tuple: the derivative calls this per rotor and must not allocate)."""
     o = P_GLOBAL_SIZE + i * ROTOR_STRIDE
-    n0, n1, n2 = P[o + R_AXIS], P[o + R_AXIS + 1], P[o + R_AXIS + 2]
     j = int(P[o + R_SERVO])
     if j >= 0:
-        so = servo_base(P) + j * SERVO_STRIDE
-        alpha = x[IDX_ROTOR + int(P[P_N_ROTORS]) + j]
-        return axis_angle_rotate_scalar(P[so + S_AXIS], P[so + S_AXIS + 1], P[so + S_AXIS + 2],
-                                        alpha, n0, n1, n2)
-    return n0, n1, n2
+        ca = math.cos(x[IDX_ROTOR + count(P, P_N_ROTORS) + j])
+        sa = math.sin(x[IDX_ROTOR + count(P, P_N_ROTORS) + j])
+        return (P[o + R_TILT_A] + P[o + R_TILT_B] * ca + P[o + R_TILT_C] * sa,
+                P[o + R_TILT_A + 1] + P[o + R_TILT_B + 1] * ca + P[o + R_TILT_C + 1] * sa,
+                P[o + R_TILT_A + 2] + P[o + R_TILT_B + 2] * ca + P[o + R_TILT_C + 2] * sa)
+    return P[o + R_AXIS], P[o + R_AXIS + 1], P[o + R_AXIS + 2]
 
 
 @njit(cache=True)
@@ -237,7 +258,7 @@ def rotor_axis_body(P: np.ndarray, x: np.ndarray, i: int) -> np.ndarray:
     return n
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot: np.ndarray):
     """Write dx/dt into ``xdot``.
 
@@ -245,9 +266,9 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
     the rotation matrix, rotor axes and sums live in scalars — because a small
     array per call costs a heap allocation and free, more than the physics.
     """
-    nr = int(P[P_N_ROTORS])
-    ns = int(P[P_N_SERVOS])
-    ng = int(P[P_N_GEAR])
+    nr = count(P, P_N_ROTORS)
+    ns = count(P, P_N_SERVOS)
+    ng = count(P, P_N_GEAR)
     sb = servo_base(P)
     gb = gear_base(P)
     m = P[P_MASS]
@@ -263,13 +284,15 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
         k = IDX_ROTOR + nr + j
         xdot[k] = servo_rate(u[nr + j], x[k], P[so + S_AMIN], P[so + S_AMAX],
                              P[so + S_RATE], P[so + S_TAU])
+    # MOTOR_LAG or MOTOR_ELECTRIC, the only kinds pack_params writes (nothing in a
+    # kernel raises: copterlab/jit.py)
     motor_kind = int(P[P_MOTOR_KIND])
-    if motor_kind == MOTOR_LAG:
+    if motor_kind != MOTOR_ELECTRIC:
         for i in range(nr):
             o = P_GLOBAL_SIZE + i * ROTOR_STRIDE
             xdot[IDX_ROTOR + i] = motor_lag_rate(u[i], x[IDX_ROTOR + i], P[o + R_WMIN],
                                                  P[o + R_WMAX], P[o + R_TAU])
-    elif motor_kind == MOTOR_ELECTRIC:
+    else:
         v_bus = supply_voltage(x, u, P)
         i_total = P[P_I_AUX]
         for i in range(nr):
@@ -279,8 +302,6 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
             xdot[IDX_ROTOR + i] = motor_speed_rate(i_m, x[IDX_ROTOR + i], P[P_KT], P[P_I0],
                                                    P[o + R_B], P[o + R_J])
         xdot[IDX_ROTOR + nr + ns] = i_total  # charge used, C/s
-    else:
-        raise ValueError("unknown motor model kind in packed parameters")
 
     # --- forces (body) and moments (body, about the CoM)
     fx = 0.0
@@ -298,20 +319,25 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
         if om < 0.0:
             om = 0.0
         om_dot = xdot[IDX_ROTOR + i]
-        n0, n1, n2 = rotor_axis_body_scalar(P, x, i)
-        # rate of change of the rotor axis in the body frame from its servo
-        ndx = 0.0
-        ndy = 0.0
-        ndz = 0.0
+        # thrust axis (servo-tilted) and its rate of change in the body frame:
+        # with n(α) = a + b cos α + c sin α, ṅ = α̇ e × n = α̇ (c cos α − b sin α)
         j = int(P[o + R_SERVO])
         if j >= 0:
-            so = sb + j * SERVO_STRIDE
+            alpha = x[IDX_ROTOR + nr + j]
+            ca = math.cos(alpha)
+            sa = math.sin(alpha)
             a_dot = xdot[IDX_ROTOR + nr + j]
-            ex, ey, ez = P[so + S_AXIS], P[so + S_AXIS + 1], P[so + S_AXIS + 2]
-            c0, c1, c2 = _cross(ex, ey, ez, n0, n1, n2)
-            ndx = a_dot * c0
-            ndy = a_dot * c1
-            ndz = a_dot * c2
+            n0 = P[o + R_TILT_A] + P[o + R_TILT_B] * ca + P[o + R_TILT_C] * sa
+            n1 = P[o + R_TILT_A + 1] + P[o + R_TILT_B + 1] * ca + P[o + R_TILT_C + 1] * sa
+            n2 = P[o + R_TILT_A + 2] + P[o + R_TILT_B + 2] * ca + P[o + R_TILT_C + 2] * sa
+            ndx = a_dot * (P[o + R_TILT_C] * ca - P[o + R_TILT_B] * sa)
+            ndy = a_dot * (P[o + R_TILT_C + 1] * ca - P[o + R_TILT_B + 1] * sa)
+            ndz = a_dot * (P[o + R_TILT_C + 2] * ca - P[o + R_TILT_B + 2] * sa)
+        else:
+            n0, n1, n2 = P[o + R_AXIS], P[o + R_AXIS + 1], P[o + R_AXIS + 2]
+            ndx = 0.0
+            ndy = 0.0
+            ndz = 0.0
         T = P[o + R_K] * om * om
         Q = P[o + R_B] * om * om
         spin = P[o + R_SPIN]
@@ -416,19 +442,19 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
             xdot[k] = 0.0
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def state_of_charge(x: np.ndarray, P: np.ndarray) -> float:
     """Battery state of charge (0..1) from the charge-used state."""
-    k = IDX_ROTOR + int(P[P_N_ROTORS]) + int(P[P_N_SERVOS])
+    k = IDX_ROTOR + count(P, P_N_ROTORS) + count(P, P_N_SERVOS)
     return 1.0 - x[k] / P[P_CAPACITY_C]
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def supply_voltage(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> float:
     """Loaded bus voltage (V) at state x and throttles u (LiPo sag, or the ideal supply)."""
     if P[P_SUPPLY_IDEAL] > 0.0:
         return P[P_V_IDEAL]
-    nr = int(P[P_N_ROTORS])
+    nr = count(P, P_N_ROTORS)
     emf = P[P_CELLS] * cell_ocv(state_of_charge(x, P))
     return bus_voltage(u[:nr], x[IDX_ROTOR : IDX_ROTOR + nr], emf, P[P_R_INT], P[P_I_AUX],
                        P[P_KT], P[P_RM], P[P_ESC_ILIM], P[P_ESC_ETA])
@@ -521,7 +547,7 @@ def net_wrench(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def gear_penetration(x: np.ndarray, P: np.ndarray) -> float:
     """Deepest landing-gear point below the ground plane (m; <= 0 when airborne)."""
     # only the last row of R_wb is needed: written out so the per-step check allocates nothing
@@ -531,7 +557,7 @@ def gear_penetration(x: np.ndarray, P: np.ndarray) -> float:
     r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
     gb = gear_base(P)
     deepest = -np.inf
-    for g in range(int(P[P_N_GEAR])):
+    for g in range(count(P, P_N_GEAR)):
         go = gb + g * GEAR_STRIDE
         pen = x[IDX_POS + 2] + r20 * P[go] + r21 * P[go + 1] + r22 * P[go + 2]
         deepest = max(deepest, pen)

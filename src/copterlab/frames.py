@@ -184,6 +184,16 @@ def quat_to_euler(q: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def quats_to_euler(Q: np.ndarray) -> np.ndarray:
+    """(n, 3) ZYX Euler angles of each row of an (n, 4) array of unit quaternions
+    (:func:`quat_to_euler` per row, in one compiled call)."""
+    out = np.empty((Q.shape[0], 3))
+    for k in range(Q.shape[0]):
+        out[k] = quat_to_euler(Q[k])
+    return out
+
+
+@njit(cache=True)
 def euler_to_rotmat(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return quat_to_rotmat(euler_to_quat(roll, pitch, yaw))
 

@@ -14,18 +14,16 @@ from numba import njit
 
 from copterlab.airframe.model import IDX_QUAT
 from copterlab.dynamics import derivative, derivative_into
+from copterlab.jit import kernel
 
 DEFAULT_DT = 1e-3  # 1 kHz physics
 
 
-# Kernels marked ``_nrt=False`` compile without numba's reference counting: they
-# allocate nothing and return no array, so the arrays they are passed need no
-# counting, and a call that passes arrays costs nothing extra (docs/performance.md).
-# A function compiled so passes the setting on to undecorated callees: call only
-# other such kernels or scalar helpers from them.
+# ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
+# or scalar helpers (copterlab/jit.py).
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def normalize_quat_inplace(x: np.ndarray) -> None:
     n = 0.0
     for k in range(IDX_QUAT, IDX_QUAT + 4):
@@ -35,7 +33,7 @@ def normalize_quat_inplace(x: np.ndarray) -> None:
         x[k] /= n
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def rk4_step(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, dt: float,
              work: np.ndarray) -> None:
     """Advance ``x`` in place by one RK4 step; ``work`` is a (5, n_x) scratch array."""
@@ -64,7 +62,7 @@ STATUS_OK = 0
 STATUS_NONFINITE = 1
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def _all_finite(x: np.ndarray) -> bool:
     for i in range(x.shape[0]):
         if not np.isfinite(x[i]):

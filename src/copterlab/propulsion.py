@@ -25,6 +25,8 @@ import math
 import numpy as np
 from numba import njit
 
+from copterlab.jit import kernel
+
 # Resting (open-circuit) voltage of one LiPo cell against state of charge, the
 # standard chart used by RC battery checkers and chargers (4.20 V full,
 # ~3.73 V at 20 %, 3.27 V empty). Linear interpolation between points.
@@ -46,14 +48,11 @@ def prop_coeffs(ct: float, cp: float, diameter_m: float, rho: float) -> tuple[fl
     return k, b
 
 
-# Kernels marked ``_nrt=False`` compile without numba's reference counting: they
-# allocate nothing and return no array, so the arrays they are passed need no
-# counting, and a call that passes arrays costs nothing extra (docs/performance.md).
-# A function compiled so passes the setting on to undecorated callees: call only
-# other such kernels or scalar helpers from them.
+# ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
+# or scalar helpers (copterlab/jit.py).
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def cell_ocv(soc: float) -> float:
     """Open-circuit voltage (V) of one LiPo cell at state of charge ``soc`` (0..1, clamped).
 
@@ -98,51 +97,61 @@ def battery_current_of_motor(throttle: float, i_motor: float, eta: float) -> flo
     return d * i_motor * eta  # braking returns energy, minus losses
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def _bus_pass(throttle: np.ndarray, speed_rad_s: np.ndarray, v: float, emf_v: float,
               r_int: float, i_aux: float, ke: float, rm: float, i_limit: float,
-              eta: float) -> tuple[float, int]:
+              eta: float, inv_eta: float) -> tuple[float, int]:
     """One linear solve of the bus balance with each ESC classified at voltage ``v``;
     returns (the solved voltage, the classification's signature: two bits a rotor,
-    current limited and current >= 0)."""
+    current limited and current >= 0).
+
+    Written in the motors' voltage drops R_m·I_m = δV − K_e Ω, so that no division
+    by R_m is needed per rotor: V·(R_m + R_i Σ c δ²) = R_m (E − R_i I_aux
+    − R_i Σ_limited δ c (±I_lim)) + R_i Σ c δ K_e Ω, with c = 1/η motoring, η braking.
+    """
     n = throttle.shape[0]
-    a = 1.0  # V·(1 + R_i Σ c δ²/R_m) = E − R_i (I_aux − Σ c δ K_e Ω/R_m) − R_i Σ fixed,
-    rhs = emf_v - r_int * i_aux  # c = 1/η motoring, η braking
+    a = rm
+    rhs = 0.0  # R_i Σ c δ K_e Ω over the unlimited ESCs
+    fixed = 0.0  # Σ δ c (±I_lim) over the limited ones
+    lim_drop = i_limit * rm
     sig = 0
     for i in range(n):
         d = min(1.0, max(0.0, throttle[i]))
-        i_m = (d * v - ke * speed_rad_s[i]) / rm
+        emf_m = ke * speed_rad_s[i]
+        drop = d * v - emf_m  # R_m · I_m at voltage v
         sh = 2 * min(i, 30)  # bits of rotors past the 31st are never compared
-        if i_m >= 0.0:
+        c = inv_eta
+        if drop >= 0.0:
             sig |= 2 << sh
-        if abs(i_m) >= i_limit:
-            sig |= 1 << sh
-            rhs -= r_int * battery_current_of_motor(d, motor_current(d, v, speed_rad_s[i],
-                                                                     ke, rm, i_limit), eta)
         else:
-            c = 1.0 / eta if i_m >= 0.0 else eta
-            a += r_int * c * d * d / rm
-            rhs += r_int * c * d * ke * speed_rad_s[i] / rm
-    return rhs / a, sig
+            c = eta
+        if abs(drop) >= lim_drop:
+            sig |= 1 << sh
+            fixed += d * c * (i_limit if drop >= 0.0 else -i_limit)
+        else:
+            a += r_int * c * d * d
+            rhs += r_int * c * d * emf_m
+    return (rm * (emf_v - r_int * (i_aux + fixed)) + rhs) / a, sig
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def _bus_signature(throttle: np.ndarray, speed_rad_s: np.ndarray, v: float, ke: float,
                    rm: float, i_limit: float) -> int:
     """The classification :func:`_bus_pass` would make at voltage ``v`` (no solve)."""
     sig = 0
+    lim_drop = i_limit * rm
     for i in range(throttle.shape[0]):
         d = min(1.0, max(0.0, throttle[i]))
-        i_m = (d * v - ke * speed_rad_s[i]) / rm
+        drop = d * v - ke * speed_rad_s[i]
         sh = 2 * min(i, 30)
-        if i_m >= 0.0:
+        if drop >= 0.0:
             sig |= 2 << sh
-        if abs(i_m) >= i_limit:
+        if abs(drop) >= lim_drop:
             sig |= 1 << sh
     return sig
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def bus_voltage(throttle: np.ndarray, speed_rad_s: np.ndarray, emf_v: float, r_int: float,
                 i_aux: float, ke: float, rm: float, i_limit: float, eta: float) -> float:
     """Loaded pack voltage V = E − R_i·I_total, solved with the motors' currents.
@@ -158,10 +167,11 @@ def bus_voltage(throttle: np.ndarray, speed_rad_s: np.ndarray, emf_v: float, r_i
     replaces the confirming pass (same result, about half the work).
     """
     n = throttle.shape[0]
+    inv_eta = 1.0 / eta
     v = emf_v
     for it in range(4):
         v_new, sig = _bus_pass(throttle, speed_rad_s, v, emf_v, r_int, i_aux, ke, rm, i_limit,
-                               eta)
+                               eta, inv_eta)
         if abs(v_new - v) < 1e-12 * max(1.0, abs(v)) or it == 3:
             return v_new
         # the signature holds 2 bits a rotor; beyond 31 rotors run the full passes

@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from copterlab.airframe.model import (
     IDX_POS,
@@ -98,6 +97,36 @@ def _state_inputs(z: np.ndarray, nr: int, ns: int, nx: int) -> tuple[np.ndarray,
     return x, u
 
 
+def _newton(residual, z: np.ndarray, iters: int) -> tuple[np.ndarray, bool]:
+    """Newton iterations (min-norm steps, central-difference Jacobian, step halving
+    while the residual grows); returns (z, converged): converged when the scaled
+    residual is below 1e-15, or stalls at round-off below 1e-12."""
+    r = residual(z)
+    for _ in range(iters):
+        err = np.max(np.abs(r))
+        if err < 1e-15:
+            return z, True
+        J = np.empty((r.size, z.size))
+        for c in range(z.size):
+            h = 1e-7 * max(1.0, abs(z[c]))
+            zp = z.copy()
+            zm = z.copy()
+            zp[c] += h
+            zm[c] -= h
+            J[:, c] = (residual(zp) - residual(zm)) / (2 * h)
+        step = np.linalg.lstsq(J, r, rcond=None)[0]
+        for _halving in range(20):
+            zn = z - step
+            rn = residual(zn)
+            if np.all(np.isfinite(rn)) and np.max(np.abs(rn)) < err:
+                break
+            step = 0.5 * step
+        else:  # no descent: converged to round-off, or stuck
+            return z, bool(err < 1e-12)
+        z, r = zn, rn
+    return z, bool(np.max(np.abs(r)) < 1e-12)
+
+
 def hover_trim(airframe: Airframe, *, state_of_charge: float = 1.0,
                ideal_supply_v: float | None = None, tol: float = 1e-10) -> TrimResult:
     """Solve the full nonlinear hover balance of ``airframe`` (free air, no wind).
@@ -133,25 +162,18 @@ def hover_trim(airframe: Airframe, *, state_of_charge: float = 1.0,
         x, u = _state_inputs(z, nr, ns, nx)
         return net_wrench(x, u, Pfree) * scale
 
-    sol = least_squares(residual, z0, x_scale=np.concatenate([np.full(nr, w_eq),
-                                                               np.ones(ns + 2)]),
-                        xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm" if nr + ns + 2 <= 6
-                        else "trf")
-    z = sol.x
-    # Newton polish (min-norm steps) with a central-difference Jacobian.
-    for _ in range(8):
-        r = residual(z)
-        if np.max(np.abs(r)) < 1e-15:
-            break
-        J = np.empty((6, z.size))
-        for c in range(z.size):
-            h = 1e-7 * max(1.0, abs(z[c]))
-            zp = z.copy()
-            zm = z.copy()
-            zp[c] += h
-            zm[c] -= h
-            J[:, c] = (residual(zp) - residual(zm)) / (2 * h)
-        z = z - np.linalg.lstsq(J, r, rcond=None)[0]
+    # Newton from the equal-speed guess converges in a few steps for every vehicle
+    # that can hover; scipy's Levenberg–Marquardt (whose import alone costs ~0.4 s
+    # of a CLI run) is the fallback when it does not.
+    z, ok = _newton(residual, z0, 30)
+    if not ok:
+        from scipy.optimize import least_squares
+
+        sol = least_squares(residual, z0, x_scale=np.concatenate([np.full(nr, w_eq),
+                                                                   np.ones(ns + 2)]),
+                            xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                            method="lm" if nr + ns + 2 <= 6 else "trf")
+        z, _ = _newton(residual, sol.x, 8)
 
     x, u = _state_inputs(z, nr, ns, nx)
     w = net_wrench(x, u, Pfree)

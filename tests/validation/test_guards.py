@@ -287,12 +287,20 @@ def test_relaxing_the_limit_lets_the_flight_go_on(flown, files, guard, relaxed):
         assert f.sim_time_s == pytest.approx(f.compiled.duration_s, abs=0.011)
 
 
-def test_huge_gains_from_a_gains_file_flip_the_vehicle(files):
+def test_huge_gains_from_a_gains_file_end_the_flight(files):
+    """100x rate gains make the attitude loop unstable: the oscillation grows within
+    seconds of take-off. Which guard ends it — the vehicle turning over, or falling
+    out of its ~1 m hover into the ground tilted — depends on the last bits of the
+    arithmetic (the motion is chaotic), so any of them is the right answer; an
+    ordinary finish is not."""
     a = load_airframe("tricopter")
     f = fly_mission(a, load_mission("hover"), gains=load_gains(a, files["huge-gains.toml"]))
-    assert f.exit_status in ("flipped", "diverged"), f.exit_status
+    assert f.exit_status in ("flipped", "crashed", "diverged"), f.exit_status
     assert f.exit_code == 3
-    assert f.sim_time_s < 120.0
+    assert f.sim_time_s < 10.0
+    tilt = np.degrees(np.arccos(np.clip(np.cos(f.result.euler_rad[:, 0])
+                                        * np.cos(f.result.euler_rad[:, 1]), -1, 1)))
+    assert tilt.max() > 45.0  # the loop went unstable, not a landing gone wrong
 
 
 def test_a_stricter_attitude_limit_trips_on_an_ordinary_flight(files):

@@ -42,6 +42,7 @@ from copterlab.frames import (
     quat_to_rotmat_scalar,
     rotmat_to_quat_scalar,
 )
+from copterlab.jit import kernel
 
 # --- reference vector (produced by copterlab.missions, read here) ---
 REF_POS = 0  # 3, NED, m
@@ -99,14 +100,11 @@ CS_BREAK_OUT = CS_FLAGS + 1  # the opened loop's own output (margin analysis)
 CS_SIZE = CS_BREAK_OUT + 1
 
 
-# Kernels marked ``_nrt=False`` compile without numba's reference counting: they
-# allocate nothing and return no array, so the arrays they are passed need no
-# counting, and a call that passes arrays costs nothing extra (docs/performance.md).
-# A function compiled so passes the setting on to undecorated callees: call only
-# other such kernels or scalar helpers from them.
+# ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
+# or scalar helpers (copterlab/jit.py).
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def alloc_base(C: np.ndarray) -> int:
     return C_ROTOR_B + int(C[C_NR])
 
@@ -132,7 +130,7 @@ def _thrust_vector_to_attitude(fx: float, fy: float, fz: float, yaw: float
     return rotmat_to_quat_scalar(xb0, yb0, zb0, xb1, yb1, zb1, xb2, yb2, zb2)
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def _opened(C: np.ndarray, cs: np.ndarray, point: int, value: float) -> float:
     """A loop's output, or the injected signal when the loop is opened at ``point``
     (margin analysis); the loop's own output is kept in the state."""
@@ -142,7 +140,7 @@ def _opened(C: np.ndarray, cs: np.ndarray, point: int, value: float) -> float:
     return value
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def _rate_and_allocate(x: np.ndarray, oc0: float, oc1: float, oc2: float, thrust: float,
                        C: np.ndarray, cs: np.ndarray, v_bus: float, u_out: np.ndarray) -> int:
     """:func:`rate_and_allocate` with the body-rate command as three scalars."""
@@ -182,7 +180,7 @@ def _rate_and_allocate(x: np.ndarray, oc0: float, oc1: float, oc2: float, thrust
     return flags
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def rate_and_allocate(x: np.ndarray, omega_cmd: np.ndarray, thrust: float, C: np.ndarray,
                       cs: np.ndarray, v_bus: float, u_out: np.ndarray) -> int:
     """Rate PID → torques → allocation → actuator commands (written to ``u_out``)."""
@@ -190,7 +188,7 @@ def rate_and_allocate(x: np.ndarray, omega_cmd: np.ndarray, thrust: float, C: np
                               v_bus, u_out)
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def cascade_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray,
                  v_bus: float, u_out: np.ndarray) -> int:
     """One controller sample: reference and measured state → actuator commands.

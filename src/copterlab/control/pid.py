@@ -16,7 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from copterlab.jit import kernel
 
 # parameter block
 PID_KP = 0
@@ -85,14 +86,11 @@ def pack_pid(g: PIDGains, dt: float) -> np.ndarray:
     return p
 
 
-# Kernels marked ``_nrt=False`` compile without numba's reference counting: they
-# allocate nothing and return no array, so the arrays they are passed need no
-# counting, and a call that passes arrays costs nothing extra (docs/performance.md).
-# A function compiled so passes the setting on to undecorated callees: call only
-# other such kernels or scalar helpers from them.
+# ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
+# or scalar helpers (copterlab/jit.py).
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def pid_step_at(C: np.ndarray, po: int, S: np.ndarray, so: int, r: float, y: float,
                 ff: float) -> float:
     """:func:`pid_step` of the parameter block at ``C[po:]`` with state at ``S[so:]``.
@@ -127,7 +125,7 @@ def pid_step_at(C: np.ndarray, po: int, S: np.ndarray, so: int, r: float, y: flo
     return u
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def pid_step(p: np.ndarray, s: np.ndarray, r: float, y: float, ff: float) -> float:
     """One sample of the PID at block ``p`` with state ``s`` (updated in place).
 

@@ -27,6 +27,8 @@ import math
 import numpy as np
 from numba import njit, uint64
 
+from copterlab.jit import kernel
+
 # packed wind parameters
 W_CONST = 0  # 3, NED m/s
 W_GUST_AMP = 3  # 3, NED m/s (peak of the 1-cosine gust)
@@ -93,14 +95,11 @@ def dryden_scales(altitude_m: float) -> tuple[float, float]:
     return lh * FT, h_ft * FT
 
 
-# Kernels marked ``_nrt=False`` compile without numba's reference counting: they
-# allocate nothing and return no array, so the arrays they are passed need no
-# counting, and a call that passes arrays costs nothing extra (docs/performance.md).
-# A function compiled so passes the setting on to undecorated callees: call only
-# other such kernels or scalar helpers from them.
+# ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
+# or scalar helpers (copterlab/jit.py).
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def wind_step(t: float, dt: float, step: int, W: np.ndarray, ws: np.ndarray,
               airspeed: float, altitude_m: float, out: np.ndarray) -> None:
     """Wind (NED, m/s) at time ``t`` into ``out``; advances the turbulence state ``ws``

@@ -33,7 +33,7 @@ from copterlab.dynamics import (
     supply_voltage,
 )
 from copterlab.errors import InputError
-from copterlab.frames import quat_to_euler
+from copterlab.frames import quats_to_euler
 from copterlab.integrate import (
     DEFAULT_DT,
     STATUS_NONFINITE,
@@ -42,6 +42,7 @@ from copterlab.integrate import (
     rk4_run_callable,
     rk4_step,
 )
+from copterlab.jit import kernel
 from copterlab.missions.reference import landing_reference, reference_at
 from copterlab.missions.wind import WS_LAST, WS_SIZE, pack_wind, wind_step
 from copterlab.units import G0
@@ -72,8 +73,7 @@ class SimResult:
     @property
     def euler_rad(self) -> np.ndarray:
         """(n_samples, 3) ZYX roll, pitch, yaw in rad."""
-        q = self.states[:, IDX_QUAT : IDX_QUAT + 4]
-        return np.array([quat_to_euler(qi) for qi in q]).reshape(-1, 3)
+        return quats_to_euler(np.ascontiguousarray(self.states[:, IDX_QUAT : IDX_QUAT + 4]))
 
     @property
     def altitude_m(self) -> np.ndarray:
@@ -135,26 +135,65 @@ class SimResult:
     def save_parquet(self, path: str | Path) -> Path:
         """Write the log columns as a Parquet file (needs the optional pyarrow)."""
         try:
-            import pyarrow as pa
             import pyarrow.parquet as pq
         except ImportError as exc:
             raise InputError("Parquet logs need pyarrow: pip install pyarrow") from exc
-        table = pa.table({k: np.asarray(v) for k, v in self.columns().items()})
-        pq.write_table(table, str(path))
+        pq.write_table(_arrow_table(self.columns()), str(path))
         return Path(path)
 
-    def save(self, out_dir: str | Path) -> Path:
+    def save(self, out_dir: str | Path, *, parquet: bool = False) -> Path:
         """Write ``log.csv`` and ``summary.json`` into ``out_dir`` (created; must not hold
-        a previous log — the CLI decides about overwriting)."""
+        a previous log — the CLI decides about overwriting); with ``parquet`` and
+        pyarrow installed, ``log.parquet`` too.
+
+        With pyarrow the CSV is written by its C++ writer (shortest round-trip
+        decimals, ~5x faster than ``np.savetxt``); without it by ``np.savetxt``
+        with 12 significant digits."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         cols = self.columns()
-        data = np.column_stack(list(cols.values()))
         tmp = out / "log.csv.part"
-        np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.12g")
+        try:
+            import pyarrow.csv as pcsv
+            import pyarrow.parquet as pq
+        except ImportError:
+            data = np.column_stack(list(cols.values()))
+            np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="",
+                       fmt="%.12g")
+        else:
+            table = _arrow_table(cols)
+            with open(tmp, "wb") as f:
+                f.write((",".join(cols) + "\n").encode())
+                pcsv.write_csv(table, f, write_options=pcsv.WriteOptions(
+                    include_header=False, quoting_style="none"))
+            if parquet:
+                ptmp = out / "log.parquet.part"
+                pq.write_table(table, str(ptmp))
+                ptmp.replace(out / "log.parquet")
         tmp.replace(out / "log.csv")
         (out / "summary.json").write_text(json.dumps(self.summary(), indent=2) + "\n")
         return out
+
+
+def _arrow_table(cols: dict[str, np.ndarray]):
+    """A pyarrow Table of numeric log columns, built from the arrays' buffers.
+
+    ``pyarrow.array`` of a numpy array imports pandas to check for its types
+    (~0.3 s of a CLI run); wrapping the contiguous buffer does not."""
+    import pyarrow as pa
+
+    arrays = []
+    for v in cols.values():
+        a = np.asarray(v)
+        if a.dtype.kind == "f":
+            a, t = np.ascontiguousarray(a, dtype=np.float64), pa.float64()
+        elif a.dtype.kind in "iu":
+            a, t = np.ascontiguousarray(a, dtype=np.int64), pa.int64()
+        else:
+            arrays.append(pa.array(a))
+            continue
+        arrays.append(pa.Array.from_buffers(t, a.size, [None, pa.py_buffer(a)]))
+    return pa.Table.from_arrays(arrays, names=list(cols))
 
 
 MAX_STEPS = 1e9  # one run; a longer one is almost surely a unit mistake (about 1.5 h of CPU)
@@ -339,14 +378,11 @@ def new_summary() -> np.ndarray:
     return S
 
 
-# Kernels marked ``_nrt=False`` compile without numba's reference counting: they
-# allocate nothing and return no array, so the arrays they are passed need no
-# counting, and a call that passes arrays costs nothing extra (docs/performance.md).
-# A function compiled so passes the setting on to undecorated callees: call only
-# other such kernels or scalar helpers from them.
+# ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
+# or scalar helpers (copterlab/jit.py).
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def _summary_step(S: np.ndarray, x: np.ndarray, ref: np.ndarray, P: np.ndarray,
                   G: np.ndarray, t: float, flags: int) -> None:
     """Fold the state after one step into the summary (scalar code, no history kept)."""
@@ -521,7 +557,7 @@ def fly_loop(x: np.ndarray, P: np.ndarray, Pw: np.ndarray, C: np.ndarray, cs: np
     return j, STATUS_OK
 
 
-@njit(cache=True, _nrt=False)
+@kernel
 def _log_row(j: int, x: np.ndarray, u: np.ndarray, ref: np.ndarray, flags: int, t: float,
              X: np.ndarray, U: np.ndarray, REF: np.ndarray, FLAGS: np.ndarray,
              T: np.ndarray) -> None:

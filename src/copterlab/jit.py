@@ -1,0 +1,28 @@
+"""The decorator of copterlab's allocation-free hot-path kernels (layer 0).
+
+``@kernel`` is ``numba.njit(cache=True, _nrt=False, error_model="numpy")``:
+
+* ``_nrt=False`` (a private numba option) compiles without numba's reference
+  counting. The kernels allocate nothing and return no array, so the arrays
+  they are passed need no counting, and a call that passes arrays costs no
+  atomic increments (docs/performance.md: −1.2 µs a closed-loop step). Such a
+  function passes the setting on to undecorated functions it calls: a kernel
+  calls only other kernels or scalar helpers.
+* ``error_model="numpy"`` with no ``raise`` statement: nothing in a kernel
+  raises. Exceptions leaving a function compiled without NRT are not reliable —
+  after an unrelated change of the packed layout, ``rk4_step`` called from
+  compiled code reported a ``ZeroDivisionError`` (or a garbled exception) that
+  no division caused, at -O3 only. A zero divisor now gives inf/NaN, which the
+  closed loop reports as a non-finite state (``tests/unit/test_kernels.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from numba import njit
+
+
+def kernel(fn: Callable) -> Callable:
+    """Compile ``fn`` as a hot-path kernel (see the module docstring)."""
+    return njit(cache=True, _nrt=False, error_model="numpy")(fn)
