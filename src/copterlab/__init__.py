@@ -16,6 +16,12 @@ from typing import Any
 __version__ = "0.1.0"
 
 
+# numba environment settings that change the generated code
+_CODEGEN_ENV = ("NUMBA_OPT", "NUMBA_BOUNDSCHECK", "NUMBA_ENABLE_PROFILING", "NUMBA_DEBUGINFO",
+                "NUMBA_FASTMATH", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_LOOP_VECTORIZE",
+                "NUMBA_SLP_VECTORIZE", "NUMBA_ENABLE_AVX", "NUMBA_DISABLE_INTEL_SVML")
+
+
 def _numba_cache_dir() -> str:
     """A numba cache folder keyed by a hash of copterlab's own sources.
 
@@ -24,8 +30,15 @@ def _numba_cache_dir() -> str:
     upgrade that touched only ``dynamics.py``, a cached ``integrate.rk4_run``
     would still run the old derivative. Keying the whole cache on the sources
     makes a stale kernel impossible.
+
+    numba's code-generation settings are part of the key too: its cache index
+    does not record them, so one run with, say, ``NUMBA_ENABLE_PROFILING=1``
+    would otherwise leave kernels 2x slower for every later run (seen while
+    profiling, docs/performance.md).
     """
     h = hashlib.sha256(__version__.encode())
+    for var in _CODEGEN_ENV:
+        h.update(f"{var}={os.environ.get(var, '')}".encode())
     root = Path(__file__).parent
     for p in sorted(root.rglob("*.py")):
         h.update(p.relative_to(root).as_posix().encode())

@@ -21,12 +21,12 @@ def clamp(x: float, lo: float, hi: float) -> float:
 def motor_lag_rate(cmd_rad_s: float, speed_rad_s: float, speed_min: float, speed_max: float,
                    time_constant_s: float) -> float:
     """dΩ/dt of a first-order motor: the command is clamped to the speed limits."""
-    return (clamp(cmd_rad_s, speed_min, speed_max) - speed_rad_s) / time_constant_s
+    return (clamp(cmd_rad_s, speed_min, speed_max) - speed_rad_s) * (1.0 / time_constant_s)
 
 
 @njit(cache=True)
 def servo_rate(cmd_rad: float, angle_rad: float, angle_min: float, angle_max: float,
                rate_max: float, time_constant_s: float) -> float:
     """dα/dt of a servo: first-order lag towards the clamped command, rate limited."""
-    rate = (clamp(cmd_rad, angle_min, angle_max) - angle_rad) / time_constant_s
+    rate = (clamp(cmd_rad, angle_min, angle_max) - angle_rad) * (1.0 / time_constant_s)
     return clamp(rate, -rate_max, rate_max)

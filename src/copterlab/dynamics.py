@@ -395,8 +395,9 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
         if normal <= 0.0:
             continue  # the ground pushes, never pulls
         slide = math.sqrt(pvn * pvn + pve * pve + veps * veps)
-        cn = -mu * normal * pvn / slide
-        ce = -mu * normal * pve / slide
+        fric = -mu * normal * (1.0 / slide)
+        cn = fric * pvn
+        ce = fric * pve
         cd = -normal
         Fn += cn
         Fe += ce
@@ -413,9 +414,10 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
     xdot[IDX_POS] = vn
     xdot[IDX_POS + 1] = ve
     xdot[IDX_POS + 2] = vd
-    xdot[IDX_VEL] = Fn / m
-    xdot[IDX_VEL + 1] = Fe / m
-    xdot[IDX_VEL + 2] = Fd / m
+    inv_m = 1.0 / m
+    xdot[IDX_VEL] = Fn * inv_m
+    xdot[IDX_VEL + 1] = Fe * inv_m
+    xdot[IDX_VEL + 2] = Fd * inv_m
 
     # q̇ = ½ q ⊗ (0, ω)
     xdot[IDX_QUAT] = 0.5 * (-qx * wx - qy * wy - qz * wz)
@@ -442,14 +444,14 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
             xdot[k] = 0.0
 
 
-@kernel
+@kernel(inline=True)
 def state_of_charge(x: np.ndarray, P: np.ndarray) -> float:
     """Battery state of charge (0..1) from the charge-used state."""
     k = IDX_ROTOR + count(P, P_N_ROTORS) + count(P, P_N_SERVOS)
-    return 1.0 - x[k] / P[P_CAPACITY_C]
+    return 1.0 - x[k] * (1.0 / P[P_CAPACITY_C])
 
 
-@kernel
+@kernel(inline=True)
 def supply_voltage(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> float:
     """Loaded bus voltage (V) at state x and throttles u (LiPo sag, or the ideal supply)."""
     if P[P_SUPPLY_IDEAL] > 0.0:

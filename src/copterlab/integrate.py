@@ -28,9 +28,9 @@ def normalize_quat_inplace(x: np.ndarray) -> None:
     n = 0.0
     for k in range(IDX_QUAT, IDX_QUAT + 4):
         n += x[k] * x[k]
-    n = np.sqrt(n)
+    inv_n = 1.0 / np.sqrt(n)
     for k in range(IDX_QUAT, IDX_QUAT + 4):
-        x[k] /= n
+        x[k] *= inv_n
 
 
 @kernel

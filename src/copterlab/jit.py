@@ -23,6 +23,16 @@ from collections.abc import Callable
 from numba import njit
 
 
-def kernel(fn: Callable) -> Callable:
-    """Compile ``fn`` as a hot-path kernel (see the module docstring)."""
-    return njit(cache=True, _nrt=False, error_model="numpy")(fn)
+def kernel(fn: Callable | None = None, *, inline: bool = False) -> Callable:
+    """Compile ``fn`` as a hot-path kernel (see the module docstring).
+
+    ``@kernel(inline=True)`` inlines it into its callers at numba's IR level
+    (``inline="always"``): for small kernels on the derivative's critical path,
+    where a call's argument marshalling (seven words an array) and register
+    spills cost more than the work."""
+    opts = dict(cache=True, _nrt=False, error_model="numpy")
+    if inline:
+        opts["inline"] = "always"
+    if fn is None:
+        return njit(**opts)
+    return njit(**opts)(fn)

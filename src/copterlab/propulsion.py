@@ -34,6 +34,8 @@ LIPO_SOC = np.array([0.0, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45, 
                      0.55, 0.60, 0.65, 0.70, 0.75, 0.80, 0.85, 0.90, 0.95, 1.0])
 LIPO_OCV_V = np.array([3.27, 3.61, 3.69, 3.71, 3.73, 3.75, 3.77, 3.79, 3.80, 3.82, 3.84,
                        3.85, 3.87, 3.91, 3.95, 3.98, 4.02, 4.08, 4.11, 4.15, 4.20])
+# each interval's slope, computed as np.interp computes it (a table: no division per call)
+LIPO_SLOPE_V = np.diff(LIPO_OCV_V) / np.diff(LIPO_SOC)
 
 
 def torque_constant(kv_rpm_per_v: float) -> float:
@@ -52,7 +54,7 @@ def prop_coeffs(ct: float, cp: float, diameter_m: float, rho: float) -> tuple[fl
 # or scalar helpers (copterlab/jit.py).
 
 
-@kernel
+@kernel(inline=True)
 def cell_ocv(soc: float) -> float:
     """Open-circuit voltage (V) of one LiPo cell at state of charge ``soc`` (0..1, clamped).
 
@@ -75,8 +77,7 @@ def cell_ocv(soc: float) -> float:
         j += 1
     if LIPO_SOC[j] == s:
         return LIPO_OCV_V[j]
-    slope = (LIPO_OCV_V[j + 1] - LIPO_OCV_V[j]) / (LIPO_SOC[j + 1] - LIPO_SOC[j])
-    return slope * (s - LIPO_SOC[j]) + LIPO_OCV_V[j]
+    return LIPO_SLOPE_V[j] * (s - LIPO_SOC[j]) + LIPO_OCV_V[j]
 
 
 @njit(cache=True)
@@ -84,7 +85,7 @@ def motor_current(throttle: float, v_bus: float, speed_rad_s: float, ke: float, 
                   i_limit: float) -> float:
     """Motor phase current (A) at throttle δ and bus voltage, limited to ±i_limit."""
     d = min(1.0, max(0.0, throttle))
-    i = (d * v_bus - ke * speed_rad_s) / rm
+    i = (d * v_bus - ke * speed_rad_s) * (1.0 / rm)
     return min(i_limit, max(-i_limit, i))
 
 
@@ -93,11 +94,11 @@ def battery_current_of_motor(throttle: float, i_motor: float, eta: float) -> flo
     """Current one ESC draws from the bus (A) for motor current ``i_motor``."""
     d = min(1.0, max(0.0, throttle))
     if i_motor >= 0.0:
-        return d * i_motor / eta
+        return d * i_motor * (1.0 / eta)
     return d * i_motor * eta  # braking returns energy, minus losses
 
 
-@kernel
+@kernel(inline=True)
 def _bus_pass(throttle: np.ndarray, speed_rad_s: np.ndarray, v: float, emf_v: float,
               r_int: float, i_aux: float, ke: float, rm: float, i_limit: float,
               eta: float, inv_eta: float) -> tuple[float, int]:
@@ -134,7 +135,7 @@ def _bus_pass(throttle: np.ndarray, speed_rad_s: np.ndarray, v: float, emf_v: fl
     return (rm * (emf_v - r_int * (i_aux + fixed)) + rhs) / a, sig
 
 
-@kernel
+@kernel(inline=True)
 def _bus_signature(throttle: np.ndarray, speed_rad_s: np.ndarray, v: float, ke: float,
                    rm: float, i_limit: float) -> int:
     """The classification :func:`_bus_pass` would make at voltage ``v`` (no solve)."""
@@ -151,7 +152,7 @@ def _bus_signature(throttle: np.ndarray, speed_rad_s: np.ndarray, v: float, ke: 
     return sig
 
 
-@kernel
+@kernel(inline=True)
 def bus_voltage(throttle: np.ndarray, speed_rad_s: np.ndarray, emf_v: float, r_int: float,
                 i_aux: float, ke: float, rm: float, i_limit: float, eta: float) -> float:
     """Loaded pack voltage V = E − R_i·I_total, solved with the motors' currents.
@@ -188,7 +189,7 @@ def motor_speed_rate(i_motor: float, speed_rad_s: float, kt: float, i0: float, b
     so a stopped rotor is not driven backwards."""
     om = max(0.0, speed_rad_s)
     loss = i0 if (om > 0.0 or i_motor > i0) else min(i_motor, i0)
-    rate = (kt * (i_motor - loss) - b * om * om) / j_rotor
+    rate = (kt * (i_motor - loss) - b * om * om) * (1.0 / j_rotor)
     if speed_rad_s <= 0.0 and rate < 0.0:
         return 0.0
     return rate

@@ -39,7 +39,8 @@ def _kernels() -> list[tuple[str, ast.FunctionDef]]:
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.FunctionDef) and any(
-                    isinstance(d, ast.Name) and d.id == "kernel" for d in node.decorator_list):
+                    getattr(d.func if isinstance(d, ast.Call) else d, "id", None) == "kernel"
+                    for d in node.decorator_list):
                 out.append((f"{path.relative_to(SRC)}:{node.name}", node))
     return out
 
@@ -111,3 +112,14 @@ def test_tilted_axis_closed_form_equals_the_rodrigues_rotation(alpha):
             o + R_AXIS : o + R_AXIS + 3]
         np.testing.assert_allclose(rotor_axis_body(P, x, i), expect, rtol=0, atol=2e-16)
         assert np.linalg.norm(rotor_axis_body(P, x, i)) == pytest.approx(1.0, abs=1e-15)
+
+
+def test_cache_folder_is_keyed_by_numba_codegen_settings(monkeypatch):
+    """numba's cache index does not record its code-generation settings: a run with
+    NUMBA_OPT=0 (or profiling on) must not leave its slow kernels for later runs."""
+    monkeypatch.delenv("NUMBA_OPT", raising=False)
+    plain = copterlab._numba_cache_dir()
+    monkeypatch.setenv("NUMBA_OPT", "0")
+    assert copterlab._numba_cache_dir() != plain
+    monkeypatch.delenv("NUMBA_OPT")
+    assert copterlab._numba_cache_dir() == plain
