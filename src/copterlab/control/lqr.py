@@ -13,7 +13,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from copterlab.airframe.model import IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_ROTOR, IDX_VEL
 from copterlab.allocation import SAT_THRUST, SAT_YAW
@@ -27,7 +26,8 @@ from copterlab.control.cascade import (
     REF_VEL,
     REF_YAW,
 )
-from copterlab.frames import euler_to_quat, quat_error_vec, quat_mul
+from copterlab.frames import euler_to_quat_scalar, quat_mul_scalar
+from copterlab.jit import kernel
 
 # packed LQR parameters
 L_KIND = 0
@@ -49,9 +49,15 @@ LS_INT = 0
 LS_SIZE = 4
 
 
-@njit(cache=True)
+@kernel
 def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bus: float,
              u_out: np.ndarray) -> int:
+    """One LQR sample: u = u₀ − K z, written to ``u_out``; returns saturation flags.
+
+    The error vector z is never stored: its first twelve entries (position,
+    velocity, attitude error, rates) are scalars, the rotor, servo and integrator
+    entries are read where they live, and each input sums K[a, c]·z[c] in the
+    order c = 0 … nz − 1 (allocation-free, so it runs as a kernel)."""
     nr = int(C[L_NR])
     ns = int(C[L_NS])
     nz = int(C[L_NZ])
@@ -63,47 +69,69 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
     o_lim = o_k + nu * nz
     attitude_mode = int(C[L_MODE]) == MODE_ATTITUDE
     pmax = C[L_POS_ERR_MAX]
-    z = np.empty(nz)
     # K was designed at heading 0: express horizontal errors in the heading frame
-    q = x[IDX_QUAT : IDX_QUAT + 4]
-    psi = math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]))
+    q0, q1, q2, q3 = x[IDX_QUAT], x[IDX_QUAT + 1], x[IDX_QUAT + 2], x[IDX_QUAT + 3]
+    psi = math.atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
     cp, sp = math.cos(psi), math.sin(psi)
     en = x[IDX_POS] - ref[REF_POS]
     ee = x[IDX_POS + 1] - ref[REF_POS + 1]
-    z[0] = min(max(cp * en + sp * ee, -pmax), pmax)
-    z[1] = min(max(-sp * en + cp * ee, -pmax), pmax)
-    z[2] = min(max(x[IDX_POS + 2] - ref[REF_POS + 2], -pmax), pmax)
+    z0 = min(max(cp * en + sp * ee, -pmax), pmax)
+    z1 = min(max(-sp * en + cp * ee, -pmax), pmax)
+    z2 = min(max(x[IDX_POS + 2] - ref[REF_POS + 2], -pmax), pmax)
     vn = x[IDX_VEL] - ref[REF_VEL]
     ve = x[IDX_VEL + 1] - ref[REF_VEL + 1]
-    z[3] = cp * vn + sp * ve
-    z[4] = -sp * vn + cp * ve
-    z[5] = x[IDX_VEL + 2] - ref[REF_VEL + 2]
+    z3 = cp * vn + sp * ve
+    z4 = -sp * vn + cp * ve
+    z5 = x[IDX_VEL + 2] - ref[REF_VEL + 2]
     if attitude_mode:
-        q_ref = euler_to_quat(ref[REF_ROLL], ref[REF_PITCH], ref[REF_YAW])
-        for k in (0, 1, 3, 4):
-            z[k] = 0.0
+        r0, r1, r2, r3 = euler_to_quat_scalar(ref[REF_ROLL], ref[REF_PITCH], ref[REF_YAW])
+        z0 = 0.0
+        z1 = 0.0
+        z3 = 0.0
+        z4 = 0.0
     else:
-        q_ref = quat_mul(euler_to_quat(0.0, 0.0, ref[REF_YAW]), C[L_QTRIM : L_QTRIM + 4])
-    dth = quat_error_vec(q_ref, x[IDX_QUAT : IDX_QUAT + 4])
+        y0, y1, y2, y3 = euler_to_quat_scalar(0.0, 0.0, ref[REF_YAW])
+        r0, r1, r2, r3 = quat_mul_scalar(y0, y1, y2, y3, C[L_QTRIM], C[L_QTRIM + 1],
+                                         C[L_QTRIM + 2], C[L_QTRIM + 3])
+    # δθ = 2·vec(q_ref⁻¹ ⊗ q), sign-fixed to w >= 0 (frames.quat_error_vec)
+    e0, e1, e2, e3 = quat_mul_scalar(r0, -r1, -r2, -r3, q0, q1, q2, q3)
+    sg = 2.0 if e0 >= 0.0 else -2.0
     ymax = C[L_YAW_ERR_MAX]
-    dth[2] = min(max(dth[2], -ymax), ymax)
-    for k in range(3):
-        z[6 + k] = dth[k]
-        z[9 + k] = x[IDX_OMEGA + k]
-    for i in range(nr):
-        z[12 + i] = x[IDX_ROTOR + i] - C[o_rt + i]
-    for j in range(ns):
-        z[12 + nr + j] = x[IDX_ROTOR + nr + j] - C[o_st + j]
+    z6 = sg * e1
+    z7 = sg * e2
+    z8 = min(max(sg * e3, -ymax), ymax)
+    z9 = x[IDX_OMEGA]
+    z10 = x[IDX_OMEGA + 1]
+    z11 = x[IDX_OMEGA + 2]
     ne = 12 + nr + ns
-    z[ne] = cp * cs[LS_INT] + sp * cs[LS_INT + 1]
-    z[ne + 1] = -sp * cs[LS_INT] + cp * cs[LS_INT + 1]
-    z[ne + 2] = cs[LS_INT + 2]
-    z[ne + 3] = cs[LS_INT + 3]
+    i0 = cp * cs[LS_INT] + sp * cs[LS_INT + 1]
+    i1 = -sp * cs[LS_INT] + cp * cs[LS_INT + 1]
+    i2 = cs[LS_INT + 2]
+    i3 = cs[LS_INT + 3]
     flags = 0
     for a in range(nu):
         v = C[o_u0 + a]
-        for c in range(nz):
-            v -= C[o_k + a * nz + c] * z[c]
+        kr = o_k + a * nz
+        v -= C[kr] * z0
+        v -= C[kr + 1] * z1
+        v -= C[kr + 2] * z2
+        v -= C[kr + 3] * z3
+        v -= C[kr + 4] * z4
+        v -= C[kr + 5] * z5
+        v -= C[kr + 6] * z6
+        v -= C[kr + 7] * z7
+        v -= C[kr + 8] * z8
+        v -= C[kr + 9] * z9
+        v -= C[kr + 10] * z10
+        v -= C[kr + 11] * z11
+        for i in range(nr):
+            v -= C[kr + 12 + i] * (x[IDX_ROTOR + i] - C[o_rt + i])
+        for j in range(ns):
+            v -= C[kr + 12 + nr + j] * (x[IDX_ROTOR + nr + j] - C[o_st + j])
+        v -= C[kr + ne] * i0
+        v -= C[kr + ne + 1] * i1
+        v -= C[kr + ne + 2] * i2
+        v -= C[kr + ne + 3] * i3
         if a < nr:
             lo = 0.0
             hi = 1.0 if C[L_THROTTLE] > 0.0 else np.inf
@@ -119,8 +147,8 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
         if not attitude_mode:
             cs[LS_INT] += min(max(en, -pmax), pmax) * dt
             cs[LS_INT + 1] += min(max(ee, -pmax), pmax) * dt
-        cs[LS_INT + 2] += z[2] * dt
-        cs[LS_INT + 3] += dth[2] * dt
+        cs[LS_INT + 2] += z2 * dt
+        cs[LS_INT + 3] += z8 * dt
     return flags
 
 

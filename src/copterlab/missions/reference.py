@@ -62,6 +62,7 @@ from copterlab.control.cascade import (
     REF_YAW,
     REF_YAW_RATE,
 )
+from copterlab.jit import kernel
 
 REFK_HOLD = 0
 REFK_SEGMENTS = 1
@@ -152,13 +153,13 @@ def _ramp_arc(tau: float) -> tuple[float, float, float]:
 
 
 # ---------------------------------------------------------------------------
-@njit(cache=True)
+@kernel
 def _zero(ref: np.ndarray) -> None:
     for k in range(REF_SIZE):
         ref[k] = 0.0
 
 
-@njit(cache=True)
+@kernel
 def _hold_start(Rp: np.ndarray, b: int, ref: np.ndarray) -> None:
     _zero(ref)
     for k in range(3):
@@ -166,7 +167,7 @@ def _hold_start(Rp: np.ndarray, b: int, ref: np.ndarray) -> None:
     ref[REF_YAW] = Rp[b + SB_YAW0]
 
 
-@njit(cache=True)
+@kernel
 def segment_eval(t: float, Rp: np.ndarray, b: int, ref: np.ndarray) -> None:
     """Write the reference of the block starting at ``Rp[b]`` at time ``t`` (clamped
     to the block's interval; after its end the end point, with zero feed-forward)."""
@@ -251,7 +252,7 @@ def segment_eval(t: float, Rp: np.ndarray, b: int, ref: np.ndarray) -> None:
     ref[REF_PITCH] = 0.0
 
 
-@njit(cache=True)
+@kernel
 def reference_at(t: float, Rp: np.ndarray, ref: np.ndarray) -> None:
     """Write the reference vector at time ``t`` into ``ref``."""
     kind = int(Rp[RP_KIND])
@@ -269,8 +270,9 @@ def reference_at(t: float, Rp: np.ndarray, ref: np.ndarray) -> None:
             else:
                 break
         segment_eval(t, Rp, b, ref)
-    else:
-        raise ValueError("unknown reference kind")
+    else:  # never packed by this module; a kernel raises nothing (copterlab/jit.py)
+        for k in range(REF_SIZE):
+            ref[k] = np.nan
 
 
 @njit(cache=True)
@@ -285,7 +287,7 @@ def reference_series(time_s: np.ndarray, Rp: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@kernel
 def landing_reference(tau: float, alt0: float, ground_alt: float, v_fast: float,
                       h_slow: float, v_final: float, ref: np.ndarray) -> None:
     """Vertical landing profile ``tau`` seconds after it began at altitude ``alt0``.

@@ -425,7 +425,7 @@ def _summary_step(S: np.ndarray, x: np.ndarray, ref: np.ndarray, P: np.ndarray,
         S[SM_T_CRASH] = t
 
 
-@njit(cache=True)
+@kernel
 def fly_loop(x: np.ndarray, P: np.ndarray, Pw: np.ndarray, C: np.ndarray, cs: np.ndarray,
              Rp: np.ndarray, dt: float, k0: int, n_steps: int, ctrl_every: int, delay: int,
              log_every: int, E: np.ndarray, W: np.ndarray, ws: np.ndarray, carry: np.ndarray,
@@ -443,9 +443,8 @@ def fly_loop(x: np.ndarray, P: np.ndarray, Pw: np.ndarray, C: np.ndarray, cs: np
     updated after every step against the guard limits ``G``. Returns (rows logged,
     status).
 
-    It keeps numba's reference counting (unlike the kernels it calls each step)
-    because the controller dispatch may reach a controller that allocates (LQR),
-    and a function compiled without it passes that setting on to what it calls.
+    A kernel like everything it calls: no reference counting of the arrays it
+    passes to the per-step kernels (the callers own and allocate every array).
     """
     nx = x.shape[0]
     nr = int(P[P_N_ROTORS])
