@@ -1320,6 +1320,30 @@ def doctor_cmd(as_json: JsonOpt = False) -> None:
     _run(body)
 
 
+def _time_cli_fly(runs: int) -> dict:
+    """Wall time of ``copterlab fly hover --no-plots --json`` as a new process, after one
+    warm-up run (which may compile): median and best of ``runs``."""
+    import statistics
+    import subprocess
+    import tempfile
+    import time
+
+    cmd = [sys.executable, "-m", "copterlab", "fly", "hover", "--no-plots", "--json",
+           "--force", "--out"]
+    times = []
+    with tempfile.TemporaryDirectory(prefix="copterlab-bench-") as tmp:
+        for k in range(runs + 1):
+            t0 = time.perf_counter()
+            p = subprocess.run([*cmd, str(Path(tmp) / "run")], capture_output=True, text=True)
+            dt = time.perf_counter() - t0
+            if p.returncode != 0:
+                return {"cli_fly_hover_error": (p.stderr.strip().splitlines() or ["?"])[-1]}
+            if k > 0:
+                times.append(dt)
+    return {"cli_fly_hover_s": statistics.median(times), "cli_fly_hover_min_s": min(times),
+            "cli_fly_hover_runs": runs}
+
+
 @app.command("bench")
 def bench_cmd(
     airframe: AirframeOpt = "tricopter",
@@ -1328,20 +1352,30 @@ def bench_cmd(
         "--batch-duration", help="Seconds of the mission each batched vehicle flies.")] = 0.5,
     repeat: Annotated[int, typer.Option(help="Runs of each part; the best is reported.")] = 2,
     threads: Annotated[int | None, typer.Option(help="Worker threads of the batch.")] = None,
+    cli: Annotated[bool, typer.Option(
+        "--cli/--no-cli", help="Also time a warm `copterlab fly hover --no-plots --json`.")
+    ] = True,
     as_json: JsonOpt = False,
 ) -> None:
     """Time the compiled closed loop, one vehicle and a batch.
 
     One vehicle flies the hover mission to its end, then a batch of vehicles (mass
     ±5 %, thrust coefficients ±2 %) flies its first seconds in parallel; compile or
-    cache-load time is reported apart.
+    cache-load time is reported apart. With --cli, a warm `copterlab fly hover
+    --no-plots --json` is timed as a new process (start included; the run folder is
+    a temporary one).
     """
 
-    def body() -> None:
+    def body() -> int | None:
         from copterlab.sim.batch import run_benchmark
 
         r = run_benchmark(airframe=airframe, n_batch=n_batch, batch_duration_s=batch_duration,
                           repeat=repeat, threads=threads)
+        if cli:
+            r.update(_time_cli_fly(max(repeat, 3)))
+            if "cli_fly_hover_error" in r:
+                _err(f"bench: `copterlab fly hover` failed: {r['cli_fly_hover_error']}")
+                return 1
         if as_json:
             _emit_json(r)
             return
@@ -1359,5 +1393,9 @@ def bench_cmd(
                 f"vehicle-steps/s on {r['batch_threads']} threads "
                 f"({r['batch_over_single']:.2f}× one vehicle; "
                 f"{r['batch_vehicle_steps']:,.0f} steps in {r['batch_wall_s']:.2f} s)")
+        if cli:
+            c.print(f"`copterlab fly hover --no-plots --json`, warm: median "
+                    f"{r['cli_fly_hover_s']:.2f} s, best {r['cli_fly_hover_min_s']:.2f} s "
+                    f"wall ({r['cli_fly_hover_runs']} runs)")
 
     _run(body)

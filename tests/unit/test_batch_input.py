@@ -3,6 +3,7 @@ the CLI) before anything is set up, compiled or allocated."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -119,3 +120,21 @@ def test_bench_cli_bad_input_is_one_line_exit_2():
     assert r.stdout == ""
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("copterlab: n: "), r.stderr
+
+
+def test_bench_reports_every_key_from_one_run():
+    """The keys docs/performance.md quotes, from a small run (values are timings: only
+    their consistency is checked, never their size)."""
+    r = subprocess.run([sys.executable, "-m", "copterlab", "bench", "--n-batch", "8",
+                        "--batch-duration", "0.05", "--repeat", "1", "--json"],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for key in ("single_steps_per_s", "single_realtime_factor", "batched_vehicle_steps_per_s",
+                "n_batch", "compile_s", "machine", "cli_fly_hover_s", "cli_fly_hover_min_s"):
+        assert key in d, key
+    assert d["n_batch"] == 8 and d["batch_status"] == {"ok": 8}
+    assert d["single_realtime_factor"] == pytest.approx(d["single_steps_per_s"] * d["dt_s"])
+    assert d["single_steps_per_s"] == pytest.approx(d["single_steps"] / d["single_wall_s"])
+    assert 0 < d["cli_fly_hover_min_s"] <= d["cli_fly_hover_s"]
+    assert d["cli_fly_hover_runs"] == 3
