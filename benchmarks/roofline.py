@@ -6,8 +6,8 @@ Measures, in compiled loops (numba, no fastmath, like the kernels): independent
 multiply-add chains (the scalar flop rate without FMA), independent divisions and
 square roots (their throughput), and a sin+cos pair. The step's operation counts
 are a hand count of the tricopter's full model (docs/performance.md): each
-derivative evaluation ~500 flops, ~28 divisions, one sincos (the tail servo); RK4
-combinations ~250 flops; the cascade controller (every 2nd step) ~400 flops, ~33
+derivative evaluation ~470 flops, ~14 divisions (mostly reciprocals of parameters,
+off the critical path), one sincos (the tail servo); RK4 combinations ~250 flops; the cascade controller (every 2nd step) ~400 flops, ~33
 divisions, 11 square roots, tan, atan2 and a sincos.
 """
 
@@ -90,8 +90,8 @@ def main() -> None:
     print(f"square root:               {sqrts / 1e9:6.2f} G/s  ({1e9 / sqrts:.2f} ns each)")
     print(f"sin + cos of one angle:    {1e9 / sincos:6.1f} ns")
     # the step's counts (hand count, docs/performance.md)
-    n_flops = 4 * 500 + 250 + 400 / 2 + 30
-    n_div = 4 * 28 + 4 + 33 / 2
+    n_flops = 4 * 470 + 250 + 400 / 2 + 30
+    n_div = 4 * 14 + 1 + 33 / 2
     n_sqrt = 4 * 0 + 1 + 11 / 2
     t_trans = (4 * 1 + 1.5) / sincos  # 4 sincos, tan + atan2 + sincos every 2nd step
     t_flop = n_flops / flops

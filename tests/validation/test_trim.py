@@ -168,3 +168,30 @@ def test_can_hover_just_above_the_need():
     af = with_speed_max(make_tricopter(), 600.0)
     trim = hover_trim(af)
     assert max(trim.rotor_speeds_rad_s) < 600.0
+
+
+def test_levenberg_marquardt_fallback_reaches_the_same_trim(monkeypatch):
+    """When Newton's method from equal speeds does not converge, scipy's LM (then a
+    Newton polish) solves the same balance: force the fallback and compare."""
+    import copterlab.trim as trim_mod
+
+    af = load_airframe("tricopter")
+    direct = hover_trim(af)
+    newton = trim_mod._newton
+    calls = []
+
+    def first_fails(residual, z, iters):
+        calls.append(iters)
+        if len(calls) == 1:
+            return z, False
+        return newton(residual, z, iters)
+
+    monkeypatch.setattr(trim_mod, "_newton", first_fails)
+    fallback = hover_trim(af)
+    assert len(calls) == 2  # the fallback ran, then its polish
+    assert fallback.residual_force_n < RESIDUAL_FORCE_N
+    assert fallback.residual_torque_nm < RESIDUAL_TORQUE_NM
+    np.testing.assert_allclose(fallback.rotor_speeds_rad_s, direct.rotor_speeds_rad_s,
+                               rtol=1e-12)
+    np.testing.assert_allclose(fallback.servo_angles_rad, direct.servo_angles_rad, atol=1e-12)
+    assert fallback.roll_rad == pytest.approx(direct.roll_rad, abs=1e-12)
