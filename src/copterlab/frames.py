@@ -210,16 +210,6 @@ def axis_angle_rotmat_scalar(x: float, y: float, z: float, angle: float):
 
 
 @njit(cache=True)
-def axis_angle_rotate_scalar(ex: float, ey: float, ez: float, angle: float,
-                             vx: float, vy: float, vz: float) -> tuple[float, float, float]:
-    """R(e, angle) · v: the vector v rotated by ``angle`` (rad) about unit axis e."""
-    r = axis_angle_rotmat_scalar(ex, ey, ez, angle)
-    return (r[0] * vx + r[1] * vy + r[2] * vz,
-            r[3] * vx + r[4] * vy + r[5] * vz,
-            r[6] * vx + r[7] * vy + r[8] * vz)
-
-
-@njit(cache=True)
 def axis_angle_rotmat(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation matrix of a right-hand rotation by ``angle`` (rad) about unit ``axis``."""
     r = axis_angle_rotmat_scalar(axis[0], axis[1], axis[2], angle)

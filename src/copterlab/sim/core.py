@@ -147,7 +147,7 @@ class SimResult:
         pyarrow installed, ``log.parquet`` too.
 
         With pyarrow the CSV is written by its C++ writer (shortest round-trip
-        decimals, ~5x faster than ``np.savetxt``); without it by ``np.savetxt``
+        decimals, ~4x faster than ``np.savetxt``); without it by ``np.savetxt``
         with 12 significant digits."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
