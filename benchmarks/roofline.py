@@ -7,8 +7,9 @@ multiply-add chains (the scalar flop rate without FMA), independent divisions an
 square roots (their throughput), and a sin+cos pair. The step's operation counts
 are a hand count of the tricopter's full model (docs/performance.md): each
 derivative evaluation ~470 flops, ~14 divisions (mostly reciprocals of parameters,
-off the critical path), one sincos (the tail servo); RK4 combinations ~250 flops; the cascade controller (every 2nd step) ~400 flops, ~33
-divisions, 11 square roots, tan, atan2 and a sincos.
+off the critical path), one sincos (the tail servo); RK4 combinations ~250 flops;
+the cascade controller (every 2nd step) ~400 flops, ~33 divisions, 11 square roots,
+tan, atan2 and a sincos.
 """
 
 from __future__ import annotations
