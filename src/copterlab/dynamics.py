@@ -74,7 +74,8 @@ P_R_INT = 47  # pack internal resistance, ohm
 P_I_AUX = 48  # avionics + servo current, A
 P_SUPPLY_IDEAL = 49  # 1: ideal constant-voltage supply (tests), 0: LiPo model
 P_V_IDEAL = 50  # voltage of the ideal supply, V
-P_GLOBAL_SIZE = 51
+P_GEAR_REACH = 51  # farthest landing-gear point from the CoM, m (0 without gear)
+P_GLOBAL_SIZE = 52
 
 MOTOR_LAG = 0
 MOTOR_ELECTRIC = 1
@@ -227,6 +228,10 @@ def pack_params(
     gb = sb + ns * SERVO_STRIDE
     for g, pt in enumerate(gear):
         P[gb + g * GEAR_STRIDE : gb + g * GEAR_STRIDE + 3] = pt
+    # an upper bound (1e-9 over the norm): where the check skips the gear points, every
+    # one of them would have computed a penetration <= 0, rounding included
+    reach = max((math.hypot(*pt) for pt in gear), default=0.0)
+    P[P_GEAR_REACH] = min(reach * (1 + 1e-9), np.finfo(float).max)
     return P
 
 
@@ -380,6 +385,9 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
     cc = P[P_CONTACT_C]
     mu = P[P_CONTACT_MU]
     veps = P[P_CONTACT_VEPS]
+    # no gear point can touch while the CoM is higher than the farthest one reaches
+    if x[IDX_POS + 2] + P[P_GEAR_REACH] <= 0.0:
+        ng = 0
     for g in range(ng):
         go = gb + g * GEAR_STRIDE
         gx, gy, gz = P[go], P[go + 1], P[go + 2]

@@ -123,3 +123,32 @@ def test_cache_folder_is_keyed_by_numba_codegen_settings(monkeypatch):
     assert copterlab._numba_cache_dir() != plain
     monkeypatch.delenv("NUMBA_OPT")
     assert copterlab._numba_cache_dir() == plain
+
+
+def test_gear_reach_check_skips_only_gear_that_cannot_touch():
+    """The derivative skips the gear points while the CoM is higher than the farthest
+    one reaches: over random attitudes and heights around that reach, the result is
+    bit for bit the one with the check disabled."""
+    from copterlab.dynamics import P_GEAR_REACH
+    from copterlab.frames import euler_to_quat
+
+    a = load_airframe("tricopter")
+    P = pack_params(a)
+    assert P[P_GEAR_REACH] > 0.0
+    P_nocheck = P.copy()
+    P_nocheck[P_GEAR_REACH] = 1e9  # never skips
+    tr = hover_trim(a)
+    u = np.asarray(tr.inputs, dtype=float)
+    rng = np.random.default_rng(7)
+    touching = 0
+    for _ in range(400):
+        x = tr.state(altitude_m=1.0)
+        x[2] = -P[P_GEAR_REACH] * rng.uniform(0.3, 1.3)
+        x[3:6] = rng.normal(0.0, 0.5, 3)
+        x[6:10] = euler_to_quat(*rng.uniform(-1.5, 1.5, 3))
+        x[10:13] = rng.normal(0.0, 1.0, 3)
+        xa = derivative(0.0, x, u, P)
+        xb = derivative(0.0, x, u, P_nocheck)
+        assert np.array_equal(xa, xb)
+        touching += not np.array_equal(xb, derivative(0.0, x, u, pack_params(a, contact=False)))
+    assert 50 < touching < 350  # both sides of the bound were exercised
