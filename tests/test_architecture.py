@@ -21,7 +21,8 @@ PACKAGE = "copterlab"
 SRC = Path(__file__).resolve().parents[1] / "src" / PACKAGE
 
 LAYERS: dict[str, int] = {
-    "units": 0, "frames": 0, "errors": 0, "tomltable": 0, "jit": 0,
+    "jit": -1,  # the kernel decorator, below everything that compiles kernels
+    "units": 0, "frames": 0, "errors": 0, "tomltable": 0,
     "airframe": 1,
     "propulsion": 2, "actuators": 2,
     "dynamics": 3,

@@ -5,10 +5,10 @@ Scalar numba kernels called from the dynamics; units rad and rad/s.
 
 from __future__ import annotations
 
-from numba import njit
+from copterlab.jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def clamp(x: float, lo: float, hi: float) -> float:
     if x < lo:
         return lo
@@ -17,14 +17,14 @@ def clamp(x: float, lo: float, hi: float) -> float:
     return x
 
 
-@njit(cache=True)
+@kernel
 def motor_lag_rate(cmd_rad_s: float, speed_rad_s: float, speed_min: float, speed_max: float,
                    time_constant_s: float) -> float:
     """dΩ/dt of a first-order motor: the command is clamped to the speed limits."""
     return (clamp(cmd_rad_s, speed_min, speed_max) - speed_rad_s) * (1.0 / time_constant_s)
 
 
-@njit(cache=True)
+@kernel
 def servo_rate(cmd_rad: float, angle_rad: float, angle_min: float, angle_max: float,
                rate_max: float, time_constant_s: float) -> float:
     """dα/dt of a servo: first-order lag towards the clamped command, rate limited."""

@@ -235,7 +235,7 @@ def pack_params(
     return P
 
 
-@njit(cache=True)
+@kernel
 def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 

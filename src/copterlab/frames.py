@@ -26,12 +26,14 @@ import math
 import numpy as np
 from numba import njit
 
+from copterlab.jit import kernel
+
 # Below this |cos(pitch)| the ZYX decomposition is at gimbal lock: roll and yaw
 # are not separable, so roll is set to zero and the whole heading goes to yaw.
 _GIMBAL_EPS = 1e-9
 
 
-@njit(cache=True)
+@kernel
 def quat_mul_scalar(p0: float, p1: float, p2: float, p3: float,
                     q0: float, q1: float, q2: float, q3: float
                     ) -> tuple[float, float, float, float]:
@@ -70,7 +72,7 @@ def quat_normalize(q: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@kernel
 def quat_to_rotmat_scalar(w: float, x: float, y: float, z: float):
     """R_wb of a unit quaternion as a row-major 9-tuple (r00, r01, …, r22)."""
     return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
@@ -89,7 +91,7 @@ def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
     return R
 
 
-@njit(cache=True)
+@kernel
 def rotmat_to_quat_scalar(r00: float, r01: float, r02: float, r10: float, r11: float,
                           r12: float, r20: float, r21: float, r22: float
                           ) -> tuple[float, float, float, float]:
@@ -136,7 +138,7 @@ def rotmat_to_quat(R: np.ndarray) -> np.ndarray:
     return q
 
 
-@njit(cache=True)
+@kernel
 def euler_to_quat_scalar(roll: float, pitch: float, yaw: float
                          ) -> tuple[float, float, float, float]:
     """Quaternion of ZYX Euler angles (rad), as a 4-tuple."""

@@ -1,4 +1,5 @@
-"""The decorator of copterlab's allocation-free hot-path kernels (layer 0).
+"""The decorator of copterlab's allocation-free hot-path kernels (below layer 0: every
+module that compiles kernels imports it).
 
 ``@kernel`` is ``numba.njit(cache=True, _nrt=False, error_model="numpy")``:
 

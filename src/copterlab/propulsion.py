@@ -80,7 +80,7 @@ def cell_ocv(soc: float) -> float:
     return LIPO_SLOPE_V[j] * (s - LIPO_SOC[j]) + LIPO_OCV_V[j]
 
 
-@njit(cache=True)
+@kernel
 def motor_current(throttle: float, v_bus: float, speed_rad_s: float, ke: float, rm: float,
                   i_limit: float) -> float:
     """Motor phase current (A) at throttle δ and bus voltage, limited to ±i_limit."""
@@ -89,7 +89,7 @@ def motor_current(throttle: float, v_bus: float, speed_rad_s: float, ke: float, 
     return min(i_limit, max(-i_limit, i))
 
 
-@njit(cache=True)
+@kernel
 def battery_current_of_motor(throttle: float, i_motor: float, eta: float) -> float:
     """Current one ESC draws from the bus (A) for motor current ``i_motor``."""
     d = min(1.0, max(0.0, throttle))
@@ -182,7 +182,7 @@ def bus_voltage(throttle: np.ndarray, speed_rad_s: np.ndarray, emf_v: float, r_i
     return v
 
 
-@njit(cache=True)
+@kernel
 def motor_speed_rate(i_motor: float, speed_rad_s: float, kt: float, i0: float, b: float,
                      j_rotor: float) -> float:
     """dΩ/dt = (K_t (I − I_0) − b Ω²) / J; the no-load loss I_0 acts as friction,

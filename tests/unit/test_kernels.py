@@ -59,6 +59,31 @@ def test_kernels_never_raise(name, node):
     assert not raises, f"{name}: raise/assert at line(s) {raises}"
 
 
+def _compiled_functions() -> dict[str, str]:
+    """Every function of the package compiled with plain ``@njit``: name → file."""
+    out = {}
+    for path in sorted(SRC.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef) and any(
+                    getattr(d.func if isinstance(d, ast.Call) else d, "id", None) == "njit"
+                    for d in node.decorator_list):
+                out[node.name] = str(path.relative_to(SRC))
+    return out
+
+
+def test_kernels_call_only_kernels():
+    """A kernel's callees are kernels too (numpy error model, no raise): a plain
+    ``@njit`` helper would bring its zero-division checks — an exception path —
+    into the NRT-less code (jit.py). Plain Python scalar arithmetic is inlined."""
+    kernels = {n.split(":")[1] for n, _ in _kernels()}
+    plain = _compiled_functions()
+    bad = sorted({f"{name} calls {c.func.id} ({plain[c.func.id]})"
+                  for name, node in _kernels() for c in ast.walk(node)
+                  if isinstance(c, ast.Call) and isinstance(c.func, ast.Name)
+                  and c.func.id in plain and c.func.id not in kernels})
+    assert not bad, bad
+
+
 @njit
 def _rk4_steps_compiled(n, x, u, P, dt, work):
     for k in range(n):

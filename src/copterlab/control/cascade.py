@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from copterlab.airframe.model import IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL
 from copterlab.allocation import allocate_scalar, thrust_to_speed
@@ -109,7 +108,7 @@ def alloc_base(C: np.ndarray) -> int:
     return C_ROTOR_B + int(C[C_NR])
 
 
-@njit(cache=True)
+@kernel
 def _thrust_vector_to_attitude(fx: float, fy: float, fz: float, yaw: float
                                ) -> tuple[float, float, float, float]:
     """q_des whose body −z axis is along the force (NED) with heading ``yaw``."""

@@ -116,7 +116,7 @@ def block_base(i: int) -> int:
 
 # ---------------------------------------------------------------------------
 # minimum-jerk profiles on the unit interval
-@njit(cache=True)
+@kernel
 def min_jerk(tau: float) -> tuple[float, float, float]:
     """s, ds/dτ, d²s/dτ² of s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ (τ clamped to [0, 1])."""
     if tau <= 0.0:
@@ -131,7 +131,7 @@ def min_jerk(tau: float) -> tuple[float, float, float]:
     return s, ds, dds
 
 
-@njit(cache=True)
+@kernel
 def _end_velocity_basis(tau: float) -> tuple[float, float, float]:
     """h, h', h'' of h(τ) = −4τ³ + 7τ⁴ − 3τ⁵: the quintic with h = h' = h'' = 0 at 0,
     h = h'' = 0 and h' = 1 at 1 (adds an end velocity to a minimum-jerk move)."""
@@ -143,7 +143,7 @@ def _end_velocity_basis(tau: float) -> tuple[float, float, float]:
     return h, dh, ddh
 
 
-@njit(cache=True)
+@kernel
 def _ramp_arc(tau: float) -> tuple[float, float, float]:
     """∫₀^τ s, s, s' for the minimum-jerk speed ramp (τ in [0, 1])."""
     s, ds, _ = min_jerk(tau)

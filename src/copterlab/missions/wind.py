@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, uint64
+from numba import uint64
 
 from copterlab.jit import kernel
 
@@ -67,7 +67,7 @@ def pack_wind(spec=None) -> np.ndarray:
     return W
 
 
-@njit(cache=True)
+@kernel
 def _splitmix64(x):
     z = x + uint64(0x9E3779B97F4A7C15)
     z = (z ^ (z >> uint64(30))) * uint64(0xBF58476D1CE4E5B9)
@@ -75,7 +75,7 @@ def _splitmix64(x):
     return z ^ (z >> uint64(31))
 
 
-@njit(cache=True)
+@kernel
 def counter_normal(seed: int, step: int, channel: int) -> float:
     """Standard normal sample keyed by (seed, step, channel): no generator state."""
     key = _splitmix64(uint64(seed) * uint64(0x632BE59BD9B4E019) + uint64(step) * uint64(8)
@@ -87,7 +87,7 @@ def counter_normal(seed: int, step: int, channel: int) -> float:
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@njit(cache=True)
+@kernel
 def dryden_scales(altitude_m: float) -> tuple[float, float]:
     """(L_horizontal, L_vertical) in m at ``altitude_m`` (MIL-F-8785C low altitude)."""
     h_ft = max(altitude_m / FT, 10.0)
