@@ -106,7 +106,7 @@ def pack_allocation(airframe: Airframe) -> np.ndarray:
 
 
 # ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
-# or scalar helpers (copterlab/jit.py).
+# (copterlab/jit.py).
 
 
 @kernel

@@ -115,7 +115,7 @@ CONTACT_VEL_EPS = 0.01
 
 
 # ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
-# or scalar helpers (copterlab/jit.py).
+# (copterlab/jit.py).
 
 
 @kernel

@@ -20,7 +20,7 @@ DEFAULT_DT = 1e-3  # 1 kHz physics
 
 
 # ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
-# or scalar helpers (copterlab/jit.py).
+# (copterlab/jit.py).
 
 
 @kernel

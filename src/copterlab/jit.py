@@ -8,13 +8,15 @@ module that compiles kernels imports it).
   they are passed need no counting, and a call that passes arrays costs no
   atomic increments (docs/performance.md: −1.2 µs a closed-loop step). Such a
   function passes the setting on to undecorated functions it calls: a kernel
-  calls only other kernels or scalar helpers.
+  calls only other kernels (and Python's arithmetic and ``math``).
 * ``error_model="numpy"`` with no ``raise`` statement: nothing in a kernel
   raises. Exceptions leaving a function compiled without NRT are not reliable —
   after an unrelated change of the packed layout, ``rk4_step`` called from
   compiled code reported a ``ZeroDivisionError`` (or a garbled exception) that
   no division caused, at -O3 only. A zero divisor now gives inf/NaN, which the
-  closed loop reports as a non-finite state (``tests/unit/test_kernels.py``).
+  closed loop reports as a non-finite state. ``tests/unit/test_kernels.py``
+  checks from the source that no kernel raises and that kernels call only
+  kernels (a plain ``@njit`` helper would bring its zero-division checks).
 """
 
 from __future__ import annotations

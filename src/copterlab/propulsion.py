@@ -51,7 +51,7 @@ def prop_coeffs(ct: float, cp: float, diameter_m: float, rho: float) -> tuple[fl
 
 
 # ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
-# or scalar helpers (copterlab/jit.py).
+# (copterlab/jit.py).
 
 
 @kernel(inline=True)

@@ -100,7 +100,7 @@ CS_SIZE = CS_BREAK_OUT + 1
 
 
 # ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
-# or scalar helpers (copterlab/jit.py).
+# (copterlab/jit.py).
 
 
 @kernel

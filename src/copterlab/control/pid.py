@@ -87,7 +87,7 @@ def pack_pid(g: PIDGains, dt: float) -> np.ndarray:
 
 
 # ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
-# or scalar helpers (copterlab/jit.py).
+# (copterlab/jit.py).
 
 
 @kernel

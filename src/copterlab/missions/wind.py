@@ -96,7 +96,7 @@ def dryden_scales(altitude_m: float) -> tuple[float, float]:
 
 
 # ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
-# or scalar helpers (copterlab/jit.py).
+# (copterlab/jit.py).
 
 
 @kernel
