@@ -22,7 +22,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / PACKAGE
 
 LAYERS: dict[str, int] = {
     "jit": -1,  # the kernel decorator, below everything that compiles kernels
-    "units": 0, "frames": 0, "errors": 0, "tomltable": 0,
+    "units": 0, "frames": 0, "errors": 0, "tomltable": 0, "htmlpage": 0,
     "airframe": 1,
     "propulsion": 2, "actuators": 2,
     "dynamics": 3,

@@ -12,8 +12,6 @@ leaves them in the run folder, where they are found by name).
 
 from __future__ import annotations
 
-import base64
-import html
 import json
 import math
 from collections.abc import Sequence
@@ -23,6 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from copterlab.errors import InputError
+from copterlab.htmlpage import BASE_CSS, figure_html, write_document
+from copterlab.htmlpage import escape as _e
 from copterlab.sim.core import decimate_log, read_log
 
 REPORT_NAME = "report.html"
@@ -40,35 +40,14 @@ FIGURES: tuple[tuple[str, str], ...] = (
     ("tracking.png", "Tracking errors: position, horizontal and cross-track, altitude, yaw"),
 )
 
-_CSS = """
-body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif;
-       margin: 1.5em auto; max-width: 1200px; padding: 0 1em; color: #222; }
-h1 { font-size: 1.6em; margin-bottom: 0.2em; }
-h2 { border-bottom: 1px solid #ccc; padding-bottom: 0.2em; margin-top: 1.6em; }
-table { border-collapse: collapse; margin: 0.5em 0; }
-th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left;
-         vertical-align: top; }
-th { background: #f2f2f2; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; }
-tr.pass td.verdict { color: #126b12; font-weight: bold; }
-tr.fail td.verdict { color: #b00020; font-weight: bold; }
-tr.fail { background: #fff0f0; }
+_CSS = BASE_CSS + """
 .verdict-banner { font-size: 1.3em; font-weight: bold; padding: 0.4em 0.8em;
                   display: inline-block; border-radius: 4px; }
 .verdict-banner.pass { background: #e3f5e3; color: #126b12; }
 .verdict-banner.fail { background: #fde4e4; color: #b00020; }
-.meta { color: #555; }
-figure { margin: 1em 0; }
-figure img { max-width: 100%; border: 1px solid #ddd; }
-figcaption { color: #555; font-size: 0.9em; }
 .plot { width: 100%; min-height: 500px; }
-.note { background: #fff8e1; border: 1px solid #e6d38a; padding: 0.5em 0.8em; }
 .columns { display: flex; flex-wrap: wrap; gap: 2em; }
 """
-
-
-def _e(x) -> str:
-    return html.escape(str(x), quote=True)
 
 
 def _fmt(v) -> str:
@@ -126,13 +105,6 @@ def _run_table(s: dict) -> str:
     keys = ("mission", "airframe", "controller", "exit_status", "sim_time_s",
             "flight_time_s", "wall_time_s", "run_dir")
     return _kv_table({k: s[k] for k in keys if k in s}, "run")
-
-
-def _figure_html(path: Path, caption: str) -> str:
-    data = base64.b64encode(path.read_bytes()).decode("ascii")
-    return (f'<figure id="fig-{_e(path.stem)}"><img alt="{_e(path.stem)}" '
-            f'src="data:image/png;base64,{data}"><figcaption>{_e(caption)}</figcaption>'
-            "</figure>")
 
 
 def _count(cols: dict, fmt: str) -> int:
@@ -316,16 +288,9 @@ def write_report(run_dir: str | Path, *, figures: Sequence[str | Path] | None = 
 
     body.append("<h2>Figures</h2>")
     if figs:
-        body += [_figure_html(p, cap) for p, cap in figs if p.exists()]
+        body += [figure_html(p, cap) for p, cap in figs if p.exists()]
     else:
         body.append('<p class="note">no figures in the run folder: '
                     "draw them with <code>copterlab replay RUN_DIR</code></p>")
 
-    doc = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-           f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>\n"
-           + "\n".join(body) + "\n</body></html>\n")
-    out = run_dir / REPORT_NAME
-    tmp = run_dir / (REPORT_NAME + ".part")
-    tmp.write_text(doc, encoding="utf-8")
-    tmp.replace(out)
-    return out
+    return write_document(run_dir / REPORT_NAME, title, body, _CSS)

@@ -4,53 +4,29 @@ Same self-contained machinery as the run report of ``copterlab fly``
 (:mod:`copterlab.report`): one HTML file, no network needed, figures embedded
 as base64 PNG data URIs, every text escaped, a results table with an id and
 ``pass``/``fail`` row classes (``untested`` for claims that cannot be tested as
-stated). ``report`` is a different layer-9 folder, so its helpers are not
-imported; the small duplicated pieces are the escape helper ``_e``, the figure
-embedding ``_figure_html`` and a subset of its stylesheet ``_CSS``.
+stated). The pieces both pages use — escaping, figure embedding, the base
+stylesheet and the atomic write — are :mod:`copterlab.htmlpage`.
 """
 
 from __future__ import annotations
 
-import base64
-import html
 import math
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
+from copterlab.htmlpage import BASE_CSS, figure_html, write_document
+from copterlab.htmlpage import escape as _e
 from copterlab.papers.claims import Claim
 
 PAGE_NAME = "paper.html"
 INDEX_NAME = "index.html"
 
-# subset of copterlab.report._CSS, plus the untested row class
-_CSS = """
-body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif;
-       margin: 1.5em auto; max-width: 1200px; padding: 0 1em; color: #222; }
-h1 { font-size: 1.6em; margin-bottom: 0.2em; }
-h2 { border-bottom: 1px solid #ccc; padding-bottom: 0.2em; margin-top: 1.6em; }
-table { border-collapse: collapse; margin: 0.5em 0; }
-th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left;
-         vertical-align: top; }
-th { background: #f2f2f2; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; }
+_CSS = BASE_CSS + """
 td.value { font-family: ui-monospace, monospace; font-size: 0.9em; white-space: pre-wrap; }
-tr.pass td.verdict { color: #126b12; font-weight: bold; }
-tr.fail td.verdict { color: #b00020; font-weight: bold; }
-tr.fail { background: #fff0f0; }
 tr.untested td.verdict { color: #8a6d00; font-weight: bold; }
 tr.untested { background: #fffbe8; }
-.meta { color: #555; }
-figure { margin: 1em 0; }
-figure img { max-width: 100%; border: 1px solid #ddd; }
-figcaption { color: #555; font-size: 0.9em; }
-.note { background: #fff8e1; border: 1px solid #e6d38a; padding: 0.5em 0.8em; }
 """
-
-
-def _e(x) -> str:
-    return html.escape(str(x), quote=True)
-
 
 def fmt_value(v) -> str:
     """A claim value as plain text: numbers to 5 significant digits, lists as brackets
@@ -103,26 +79,6 @@ def claims_table(claims: Sequence[Claim]) -> str:
     return f'<table id="claims"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
 
 
-def _figure_html(path: Path, caption: str) -> str:
-    data = base64.b64encode(path.read_bytes()).decode("ascii")
-    return (f'<figure id="fig-{_e(path.stem)}"><img alt="{_e(path.stem)}" '
-            f'src="data:image/png;base64,{data}"><figcaption>{_e(caption)}</figcaption>'
-            "</figure>")
-
-
-def _doc(title: str, body: list[str]) -> str:
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>\n"
-            + "\n".join(body) + "\n</body></html>\n")
-
-
-def _write(path: Path, text: str) -> Path:
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-    return path
-
-
 def write_page(out_dir: Path, *, paper_id: str, title: str, authors: str, seed: str,
                summary: Sequence[str], claims: Sequence[Claim], figures: Sequence[Path],
                captions: dict[str, str]) -> Path:
@@ -139,8 +95,9 @@ def write_page(out_dir: Path, *, paper_id: str, title: str, authors: str, seed: 
             "Where copterlab evaluates the paper's own model, the note says so.</p>",
             "<h2>Summary</h2>", *[f"<p>{_e(p)}</p>" for p in summary],
             "<h2>Claims</h2>", claims_table(claims), "<h2>Figures</h2>"]
-    body += [_figure_html(p, captions.get(p.name, p.stem)) for p in figures if p.exists()]
-    return _write(out_dir / PAGE_NAME, _doc(f"copterlab · paper {paper_id}: {title}", body))
+    body += [figure_html(p, captions.get(p.name, p.stem)) for p in figures if p.exists()]
+    return write_document(out_dir / PAGE_NAME, f"copterlab · paper {paper_id}: {title}", body,
+                          _CSS)
 
 
 def write_index(out_dir: Path, papers: Sequence[dict]) -> Path:
@@ -157,4 +114,4 @@ def write_index(out_dir: Path, papers: Sequence[dict]) -> Path:
             f'<p class="meta">written {datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")} '
             "by copterlab paper all</p>",
             f'<table id="papers"><thead>{head}</thead><tbody>{rows}</tbody></table>']
-    return _write(out_dir / INDEX_NAME, _doc("copterlab · papers", body))
+    return write_document(out_dir / INDEX_NAME, "copterlab · papers", body, _CSS)
