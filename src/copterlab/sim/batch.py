@@ -515,10 +515,6 @@ def _setup(airframe: Airframe, mission, *, controller: str, dt: float, wind,
     from copterlab.dynamics import pack_params
     from copterlab.missions.wind import pack_wind
     from copterlab.sim.core import (
-        E_RESERVE_SOC,
-        E_STOP_AFTER_S,
-        E_TOUCH_ARM_T,
-        battery_events,
         build_controller,
         no_events,
     )
@@ -536,30 +532,14 @@ def _setup(airframe: Airframe, mission, *, controller: str, dt: float, wind,
         name = "reference"
     else:
         from copterlab.missions import compile_mission, load_mission
-        from copterlab.sim.flight import ground_start_state
+        from copterlab.sim.flight import ground_start_state, mission_events
 
         m = load_mission(mission) if isinstance(mission, str) else mission
         x0 = ground_start_state(airframe, trim)
         compiled = compile_mission(m, start_altitude_m=-x0[IDX_POS + 2], start_yaw_rad=0.0)
         Rp = compiled.Rp
         W = pack_wind(m.wind if wind is None else wind)
-        if compiled.until_battery:
-            if not airframe.has_propulsion:
-                raise InputError(f"{m.name}: flying until the battery reserve needs an "
-                                 f"airframe with propulsion data ({airframe.name} has none)")
-            land = compiled.land
-            E = battery_events(airframe, policy="land", stop_after_s=1.0,
-                               descent_m_s=land.descent_m_s,
-                               final_height_m=compiled.land_h_slow_m,
-                               final_m_s=land.final_approach_m_s)
-            E[E_RESERVE_SOC] = airframe.propulsion.reserve_fraction
-            duration = 4.0 * 3600.0
-        else:
-            E = no_events()
-            E[E_STOP_AFTER_S] = 1.0
-            if compiled.land_start_s is not None:
-                E[E_TOUCH_ARM_T] = compiled.land_start_s
-            duration = compiled.duration_s
+        E, duration = mission_events(airframe, m, compiled)
         n_steps = int(math.ceil(duration / dt))
         if duration_s is not None:
             n_steps = min(n_steps, int(round(duration_s / dt)))

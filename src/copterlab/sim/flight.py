@@ -131,6 +131,29 @@ def ground_start_state(airframe: Airframe, trim, *, yaw_rad: float = 0.0) -> np.
     return x
 
 
+def mission_events(airframe: Airframe, mission, compiled) -> tuple[np.ndarray, float]:
+    """The loop's event array for a compiled mission, and how long to fly (s).
+
+    A mission that hovers until the battery reserve lands on the low-battery latch
+    and is flown up to 4 h; any other mission arms touchdown detection when its
+    land segment starts. Either stops 1 s after touchdown."""
+    if compiled.until_battery:
+        if not airframe.has_propulsion:
+            raise InputError(f"{mission.name}: flying until the battery reserve needs an "
+                             f"airframe with propulsion data ({airframe.name} has none)")
+        land = compiled.land
+        E = battery_events(airframe, policy="land", stop_after_s=1.0,
+                           descent_m_s=land.descent_m_s, final_height_m=compiled.land_h_slow_m,
+                           final_m_s=land.final_approach_m_s)
+        E[E_RESERVE_SOC] = airframe.propulsion.reserve_fraction
+        return E, 4.0 * 3600.0
+    E = no_events()
+    E[E_STOP_AFTER_S] = 1.0
+    if compiled.land_start_s is not None:
+        E[E_TOUCH_ARM_T] = compiled.land_start_s
+    return E, compiled.duration_s
+
+
 def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=None, gains=None,
                 dt: float = DEFAULT_DT, log_every: int = 10,
                 progress: Callable[[float, float], None] | None = None,
@@ -166,23 +189,7 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     P = pack_params(airframe)
     spec = mission.wind if wind is None else wind
     W = pack_wind(spec)
-    if compiled.until_battery:
-        if not airframe.has_propulsion:
-            raise InputError(f"{mission.name}: flying until the battery reserve needs an "
-                             f"airframe with propulsion data ({airframe.name} has none)")
-        land = compiled.land
-        E = battery_events(airframe, policy="land", stop_after_s=1.0,
-                           descent_m_s=land.descent_m_s, final_height_m=compiled.land_h_slow_m,
-                           final_m_s=land.final_approach_m_s)
-        E[E_RESERVE_SOC] = airframe.propulsion.reserve_fraction
-    else:
-        E = no_events()
-        E[E_STOP_AFTER_S] = 1.0
-        if compiled.land_start_s is not None:
-            E[E_TOUCH_ARM_T] = compiled.land_start_s
-    duration = compiled.duration_s
-    if compiled.until_battery:
-        duration = 4.0 * 3600.0
+    E, duration = mission_events(airframe, mission, compiled)
     n_total = int(math.ceil(duration / dt))
     chunk = max(log_every, int(round(CHUNK_S / dt)) // log_every * log_every)
     carry = new_carry(trim.inputs)
