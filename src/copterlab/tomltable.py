@@ -11,10 +11,37 @@ from __future__ import annotations
 
 import difflib
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any, ClassVar
 
 MISSING: Any = object()
+
+
+def read_named_or_path(name_or_path: str | Path, named: Callable[[str], Path],
+                       error: type[Exception]) -> tuple[str, str, str]:
+    """The text of a TOML file given by path, or by name through ``named`` (a preset,
+    a built-in mission): ``(text, file, stem)``.
+
+    A string is a path when it ends in ``.toml`` or contains a path separator.
+    Every failure to read raises ``error(key, rule, file=...)`` on one line."""
+    s = str(name_or_path)
+    if isinstance(name_or_path, Path) or s.endswith(".toml") or "/" in s or "\\" in s:
+        path = Path(name_or_path)
+    else:
+        path = named(s)
+    file = str(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise error("file", "no such file", file=file) from None
+    except UnicodeDecodeError:
+        raise error("toml", "not UTF-8 text", file=file) from None
+    except OSError as e:
+        raise error("file", f"cannot read ({e.strerror})", file=file) from None
+    except ValueError:  # a path the OS cannot name (an embedded NUL character)
+        raise error("file", "cannot read (not a valid path)", file=file) from None
+    return text, file, path.stem
 
 
 def type_name(v: object) -> str:

@@ -39,7 +39,7 @@ from copterlab.airframe.model import (
 )
 from copterlab.airframe.validate import SERVO_NAME, validate_propulsion_parts
 from copterlab.errors import AirframeError
-from copterlab.tomltable import MISSING, TomlTable, type_name
+from copterlab.tomltable import MISSING, TomlTable, read_named_or_path, type_name
 from copterlab.units import G0, INCH_TO_M, RPM_TO_RAD_S
 
 PRESETS_DIR = Path(__file__).resolve().parent / "presets"
@@ -74,22 +74,7 @@ def load_airframe(name_or_path: str | Path) -> Airframe:
     A string is a path when it ends in ``.toml`` or contains a ``/``; otherwise
     it names a preset. Raises AirframeError (a ValueError) on any problem.
     """
-    s = str(name_or_path)
-    if isinstance(name_or_path, Path) or s.endswith(".toml") or "/" in s or "\\" in s:
-        path = Path(name_or_path)
-    else:
-        path = preset_path(s)
-    file = str(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise AirframeError("file", "no such file", file=file) from None
-    except UnicodeDecodeError:
-        raise AirframeError("toml", "not UTF-8 text", file=file) from None
-    except OSError as e:
-        raise AirframeError("file", f"cannot read ({e.strerror})", file=file) from None
-    except ValueError:  # a path the OS cannot name (an embedded NUL character)
-        raise AirframeError("file", "cannot read (not a valid path)", file=file) from None
+    text, file, _ = read_named_or_path(name_or_path, preset_path, AirframeError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

@@ -59,7 +59,7 @@ from copterlab.missions.reference import (
     block_base,
     segment_eval,
 )
-from copterlab.tomltable import MISSING, TomlTable, type_name
+from copterlab.tomltable import MISSING, TomlTable, read_named_or_path, type_name
 
 BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
 
@@ -272,23 +272,8 @@ def builtin_path(name: str) -> Path:
 def load_mission(name_or_path: str | Path) -> Mission:
     """Load a built-in mission by name (``"path"``) or a TOML file by path (a ``Path``,
     or a string ending in ``.toml`` or containing a ``/``). Raises MissionError."""
-    s = str(name_or_path)
-    if isinstance(name_or_path, Path) or s.endswith(".toml") or "/" in s or "\\" in s:
-        path = Path(name_or_path)
-    else:
-        path = builtin_path(s)
-    file = str(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise MissionError("file", "no such file", file=file) from None
-    except UnicodeDecodeError:
-        raise MissionError("toml", "not UTF-8 text", file=file) from None
-    except OSError as e:
-        raise MissionError("file", f"cannot read ({e.strerror})", file=file) from None
-    except ValueError:  # a path the OS cannot name (an embedded NUL character)
-        raise MissionError("file", "cannot read (not a valid path)", file=file) from None
-    return mission_from_toml(text, file=file, default_name=path.stem)
+    text, file, stem = read_named_or_path(name_or_path, builtin_path, MissionError)
+    return mission_from_toml(text, file=file, default_name=stem)
 
 
 def mission_from_toml(text: str, *, file: str | None = None,
