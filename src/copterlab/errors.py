@@ -21,11 +21,8 @@ class CopterlabError(ValueError):
         return "".join(c if c.isprintable() else repr(c)[1:-1] for c in s)
 
 
-class AirframeError(CopterlabError):
-    """An airframe file or object breaks a rule.
-
-    The message names the file (when there is one), the key and the rule.
-    """
+class _KeyRuleMessage:
+    """``FILE: KEY: RULE`` (the file when there is one), with the parts kept as attributes."""
 
     def __init__(self, key: str, rule: str, *, file: str | None = None) -> None:
         self.key = key
@@ -34,12 +31,23 @@ class AirframeError(CopterlabError):
         where = f"{file}: " if file else ""
         super().__init__(f"{where}{key}: {rule}")
 
-    def with_file(self, file: str) -> AirframeError:
-        return AirframeError(self.key, self.rule, file=file)
+    def with_file(self, file: str):
+        return type(self)(self.key, self.rule, file=file)
+
+
+class AirframeError(_KeyRuleMessage, CopterlabError):
+    """An airframe file or object breaks a rule.
+
+    The message names the file (when there is one), the key and the rule.
+    """
 
 
 class InputError(CopterlabError):
     """A bad argument or option of a library function or CLI command."""
+
+
+class MissionError(_KeyRuleMessage, InputError):
+    """A mission file or ``--wind`` spec breaks a rule: ``FILE: KEY: RULE``."""
 
 
 class CannotHoverError(CopterlabError):

@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from copterlab.control.cascade import REF_POS, REF_SIZE, REF_YAW
-from copterlab.errors import InputError
+from copterlab.errors import InputError, MissionError
 from copterlab.missions.reference import (
     CI_CE,
     CI_CN,
@@ -85,17 +85,6 @@ MIN_RADIUS_M = 1e-3  # a circle's radius (its centripetal acceleration is v²/r)
 MAX_MISSION_S = 4.0 * 3600.0  # the whole mission (an endurance hover is capped there too)
 
 _DEG = math.pi / 180.0
-
-
-class MissionError(InputError):
-    """A mission file or ``--wind`` spec breaks a rule: ``FILE: KEY: RULE``."""
-
-    def __init__(self, key: str, rule: str, *, file: str | None = None) -> None:
-        self.key = key
-        self.rule = rule
-        self.file = file
-        where = f"{file}: " if file else ""
-        super().__init__(f"{where}{key}: {rule}")
 
 
 # ---------------------------------------------------------------------------
