@@ -189,37 +189,39 @@ def _fig_trajectory(plt, cols, out: Path, title: str) -> Path:
     return out
 
 
-def _fig_position(plt, cols, out: Path, title: str, segs) -> Path:
-    t = cols["time_s"]
-    fig, axes = _time_figure(plt, 3, f"position — {title}")
-    spec = (("north (m)", cols["pos_n_m"], "ref_pos_n_m", 1.0),
-            ("east (m)", cols["pos_e_m"], "ref_pos_e_m", 1.0),
-            ("altitude (m)", -cols["pos_d_m"], "ref_pos_d_m", -1.0))
-    for ax, (label, y, ref, sign) in zip(axes, spec, strict=True):
+def _vehicle_vs_reference(plt, t, spec, out: Path, title: str, segs) -> Path:
+    """One panel a (label, vehicle, reference or None) row, against time."""
+    fig, axes = _time_figure(plt, len(spec), title)
+    for ax, (label, y, ref) in zip(axes, spec, strict=True):
         ax.plot(t, y, lw=1.1, label="vehicle")
-        if _has(cols, ref):
-            ax.plot(t, sign * cols[ref], **_REF_STYLE, label="reference")
+        if ref is not None and np.any(np.isfinite(ref)):
+            ax.plot(t, ref, **_REF_STYLE, label="reference")
         ax.set_ylabel(label)
     axes[0].legend(loc="upper right", fontsize=8)
     _mark_segments(axes, segs)
     return _save(plt, fig, out)
+
+
+def _fig_position(plt, cols, out: Path, title: str, segs) -> Path:
+    def ref(name, sign=1.0):
+        return sign * cols[name] if name in cols else None
+
+    spec = (("north (m)", cols["pos_n_m"], ref("ref_pos_n_m")),
+            ("east (m)", cols["pos_e_m"], ref("ref_pos_e_m")),
+            ("altitude (m)", -cols["pos_d_m"], ref("ref_pos_d_m", -1.0)))
+    return _vehicle_vs_reference(plt, cols["time_s"], spec, out, f"position — {title}", segs)
 
 
 def _fig_attitude(plt, cols, out: Path, title: str, segs) -> Path:
-    t = cols["time_s"]
-    fig, axes = _time_figure(plt, 3, f"attitude (ZYX Euler) — {title}")
     yaw, ref_yaw = _unwrapped_yaw(cols)
-    spec = (("roll (deg)", cols["roll_rad"], cols.get("ref_roll_rad")),
-            ("pitch (deg)", cols["pitch_rad"], cols.get("ref_pitch_rad")),
-            ("yaw (deg)", yaw, ref_yaw))
-    for ax, (label, y, ref) in zip(axes, spec, strict=True):
-        ax.plot(t, np.degrees(y), lw=1.1, label="vehicle")
-        if ref is not None and np.any(np.isfinite(ref)):
-            ax.plot(t, np.degrees(ref), **_REF_STYLE, label="reference")
-        ax.set_ylabel(label)
-    axes[0].legend(loc="upper right", fontsize=8)
-    _mark_segments(axes, segs)
-    return _save(plt, fig, out)
+    roll_ref, pitch_ref = cols.get("ref_roll_rad"), cols.get("ref_pitch_rad")
+    spec = (("roll (deg)", np.degrees(cols["roll_rad"]),
+             None if roll_ref is None else np.degrees(roll_ref)),
+            ("pitch (deg)", np.degrees(cols["pitch_rad"]),
+             None if pitch_ref is None else np.degrees(pitch_ref)),
+            ("yaw (deg)", np.degrees(yaw), None if ref_yaw is None else np.degrees(ref_yaw)))
+    return _vehicle_vs_reference(plt, cols["time_s"], spec, out,
+                                 f"attitude (ZYX Euler) — {title}", segs)
 
 
 def _fig_actuators(plt, cols, out: Path, title: str, segs) -> Path:
