@@ -241,17 +241,29 @@ def _cross(a0, a1, a2, b0, b1, b2):
 
 
 @kernel
+def _tilted_axis(P: np.ndarray, o: int, alpha: float
+                 ) -> tuple[float, float, float, float, float, float]:
+    """The axis of the rotor block at ``P[o]`` tilted by its servo to ``alpha``, and its
+    rate per unit α̇: n = a + b cos α + c sin α, dn/dα = e × n = c cos α − b sin α."""
+    ca = math.cos(alpha)
+    sa = math.sin(alpha)
+    return (P[o + R_TILT_A] + P[o + R_TILT_B] * ca + P[o + R_TILT_C] * sa,
+            P[o + R_TILT_A + 1] + P[o + R_TILT_B + 1] * ca + P[o + R_TILT_C + 1] * sa,
+            P[o + R_TILT_A + 2] + P[o + R_TILT_B + 2] * ca + P[o + R_TILT_C + 2] * sa,
+            P[o + R_TILT_C] * ca - P[o + R_TILT_B] * sa,
+            P[o + R_TILT_C + 1] * ca - P[o + R_TILT_B + 1] * sa,
+            P[o + R_TILT_C + 2] * ca - P[o + R_TILT_B + 2] * sa)
+
+
+@kernel
 def rotor_axis_body_scalar(P: np.ndarray, x: np.ndarray, i: int) -> tuple[float, float, float]:
     """Thrust direction of rotor i (0-based) in the body frame, servo tilt applied
     (a 3-tuple: the derivative calls this per rotor and must not allocate)."""
     o = P_GLOBAL_SIZE + i * ROTOR_STRIDE
     j = int(P[o + R_SERVO])
     if j >= 0:
-        ca = math.cos(x[IDX_ROTOR + count(P, P_N_ROTORS) + j])
-        sa = math.sin(x[IDX_ROTOR + count(P, P_N_ROTORS) + j])
-        return (P[o + R_TILT_A] + P[o + R_TILT_B] * ca + P[o + R_TILT_C] * sa,
-                P[o + R_TILT_A + 1] + P[o + R_TILT_B + 1] * ca + P[o + R_TILT_C + 1] * sa,
-                P[o + R_TILT_A + 2] + P[o + R_TILT_B + 2] * ca + P[o + R_TILT_C + 2] * sa)
+        n0, n1, n2, _, _, _ = _tilted_axis(P, o, x[IDX_ROTOR + count(P, P_N_ROTORS) + j])
+        return n0, n1, n2
     return P[o + R_AXIS], P[o + R_AXIS + 1], P[o + R_AXIS + 2]
 
 
@@ -328,16 +340,11 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
         # with n(α) = a + b cos α + c sin α, ṅ = α̇ e × n = α̇ (c cos α − b sin α)
         j = int(P[o + R_SERVO])
         if j >= 0:
-            alpha = x[IDX_ROTOR + nr + j]
-            ca = math.cos(alpha)
-            sa = math.sin(alpha)
+            n0, n1, n2, d0, d1, d2 = _tilted_axis(P, o, x[IDX_ROTOR + nr + j])
             a_dot = xdot[IDX_ROTOR + nr + j]
-            n0 = P[o + R_TILT_A] + P[o + R_TILT_B] * ca + P[o + R_TILT_C] * sa
-            n1 = P[o + R_TILT_A + 1] + P[o + R_TILT_B + 1] * ca + P[o + R_TILT_C + 1] * sa
-            n2 = P[o + R_TILT_A + 2] + P[o + R_TILT_B + 2] * ca + P[o + R_TILT_C + 2] * sa
-            ndx = a_dot * (P[o + R_TILT_C] * ca - P[o + R_TILT_B] * sa)
-            ndy = a_dot * (P[o + R_TILT_C + 1] * ca - P[o + R_TILT_B + 1] * sa)
-            ndz = a_dot * (P[o + R_TILT_C + 2] * ca - P[o + R_TILT_B + 2] * sa)
+            ndx = a_dot * d0
+            ndy = a_dot * d1
+            ndz = a_dot * d2
         else:
             n0, n1, n2 = P[o + R_AXIS], P[o + R_AXIS + 1], P[o + R_AXIS + 2]
             ndx = 0.0
