@@ -37,6 +37,7 @@ LAYERS: dict[str, int] = {
     "sim": 8, "sweep": 8,
     "io": 9,
     "plots": 10, "report": 10, "papers": 10,
+    "sitl": 10,  # ArduPilot SITL server: writes its run folder through io (9)
     "tasks": 11,
     "cli": 12, "__main__": 12,
 }

@@ -27,6 +27,7 @@ from copterlab.cli import (
     flights,
     papers,
     params,
+    sitl,
     studies,
 )
 from copterlab.cli.common import err
@@ -47,6 +48,7 @@ app.add_typer(budgets.app)  # budget, compare, endurance
 app.add_typer(studies.app)  # montecarlo, sweep
 app.add_typer(export.app)  # export ulog
 app.add_typer(papers.app)  # paper list, paper all, paper ID
+app.add_typer(sitl.app)  # sitl
 app.add_typer(doctor.app)  # doctor
 app.add_typer(bench.app)  # bench
 

@@ -91,23 +91,20 @@ def _azimuth_deg(p) -> float:
     return math.degrees(math.atan2(p[1], p[0]))
 
 
-def quad_factors(airframe: Airframe, frame_type: int) -> np.ndarray:
-    """(n_rotors × 3) roll, pitch, yaw factors of ``frame_type`` matched to the airframe's
-    rotors by azimuth and spin; FrameMismatch when they do not fit."""
+def quad_motor_numbers(airframe: Airframe, frame_type: int) -> list[int]:
+    """ArduPilot's motor number (1-4, its output) of each of the airframe's rotors for
+    ``frame_type``, matched by azimuth (within 15°) and spin; FrameMismatch when they do
+    not fit."""
     name, motors = QUAD_FRAMES[frame_type]
     if airframe.n_rotors != 4 or airframe.n_servos:
         raise FrameMismatch(f"FRAME_CLASS 1 (Quad) but {airframe.name} has "
                             f"{airframe.n_rotors} rotors and {airframe.n_servos} servos")
-    raw = np.array([[math.cos(math.radians(a + 90)), math.cos(math.radians(a)), y]
-                    for a, y in motors])
-    raw = 0.5 * raw / np.max(np.abs(raw), axis=0)
-    out = np.zeros((4, 3))
-    taken = set()
+    out: list[int] = []
     for i, r in enumerate(airframe.rotors):
         az = _azimuth_deg(r.position_m)
         dist = [abs((az - a + 180.0) % 360.0 - 180.0) for a, _ in motors]
         j = int(np.argmin(dist))
-        if dist[j] > 15.0 or j in taken:
+        if dist[j] > 15.0 or j + 1 in out:
             raise FrameMismatch(f"FRAME_TYPE {frame_type} ({name}): {airframe.name}'s rotor "
                                 f"{i + 1} at azimuth {az:.0f}° has no ArduPilot motor there")
         if motors[j][1] != -r.spin:
@@ -115,9 +112,19 @@ def quad_factors(airframe: Airframe, frame_type: int) -> np.ndarray:
                                 f"{i + 1} (azimuth {az:.0f}°) spins "
                                 f"{'CW' if r.spin > 0 else 'CCW'}, ArduPilot's motor there "
                                 f"{'CCW' if motors[j][1] > 0 else 'CW'}")
-        taken.add(j)
-        out[i] = raw[j]
+        out.append(j + 1)
     return out
+
+
+def quad_factors(airframe: Airframe, frame_type: int) -> np.ndarray:
+    """(n_rotors × 3) roll, pitch, yaw factors of ``frame_type`` matched to the airframe's
+    rotors by azimuth and spin; FrameMismatch when they do not fit."""
+    _, motors = QUAD_FRAMES[frame_type]
+    numbers = quad_motor_numbers(airframe, frame_type)
+    raw = np.array([[math.cos(math.radians(a + 90)), math.cos(math.radians(a)), y]
+                    for a, y in motors])
+    raw = 0.5 * raw / np.max(np.abs(raw), axis=0)
+    return np.array([raw[m - 1] for m in numbers])
 
 
 @dataclass(frozen=True)
@@ -226,6 +233,11 @@ def linearise(airframe: Airframe, hp: HoverPoint, st: Settings, frame_type: int 
             dT[i] = g[i] * comp * np.array([1.0, *f[i]])
         hover = float(np.mean(t))
     return Linearisation(authority(hp, dT, da), t, hover, pivot)
+
+
+def ardupilot_frame(airframe: Airframe) -> tuple[int, int]:
+    """(FRAME_CLASS, FRAME_TYPE) of ``airframe``; FrameMismatch when none fits."""
+    return _frame_of(airframe)
 
 
 def _frame_of(airframe: Airframe) -> tuple[int, int]:

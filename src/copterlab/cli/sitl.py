@@ -1,0 +1,83 @@
+"""``copterlab sitl``: ArduPilot's JSON SITL physics backend (the work:
+:mod:`copterlab.tasks.sitl`; docs/sitl.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from copterlab.cli.common import (
+    AirframeOpt,
+    ForceOpt,
+    JsonOpt,
+    console,
+    emit_json,
+    err,
+    group,
+    run_command,
+)
+
+app = group()
+
+
+@app.command("sitl")
+def sitl_cmd(
+    airframe: AirframeOpt = "tricopter",
+    port: Annotated[int, typer.Option(help="UDP port ArduPilot sends its frames to.")] = 9002,
+    bind: Annotated[str, typer.Option(help="Address to listen on.")] = "127.0.0.1",
+    sensors: Annotated[str, typer.Option(help="Sensor profile of the IMU and rangefinder "
+                                              "(name or file).")] = "ideal",
+    map_file: Annotated[Path | None, typer.Option("--map", help="Output table TOML "
+                                                  "(default: ArduPilot's standard wiring).")
+                        ] = None,
+    dt: Annotated[float, typer.Option(help="Longest physics sub-step (s).")] = 1e-3,
+    seed: Annotated[int, typer.Option(help="Sensor noise seed.")] = 0,
+    out: Annotated[Path | None, typer.Option(help="Run folder (default "
+                                                  "runs/sitl-<airframe>-<timestamp>).")] = None,
+    force: ForceOpt = False,
+    show_map: Annotated[bool, typer.Option("--show-map", help="Print the output table and "
+                                                              "exit.")] = False,
+    params: Annotated[Path | None, typer.Option("--params", help="Write the ArduPilot SITL "
+                                                "parameter file (noise of --sensors, default "
+                                                "pixhawk) and exit.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Serve ArduPilot's JSON SITL interface: real ArduPilot firmware flies copterlab's model."""
+
+    def body() -> int:
+        from copterlab.tasks import sitl as task
+
+        if show_map:
+            rows = task.show_map(airframe=airframe, map_file=map_file)
+            if as_json:
+                emit_json(rows)
+                return 0
+            for r in rows:
+                extra = "" if r["pwm_trim"] is None else \
+                    f", trim {r['pwm_trim']}{', reversed' if r['reversed'] else ''}"
+                console().print(f"output {r['channel']:2d} -> {r['actuator']}: "
+                                f"{r['pwm_min']}..{r['pwm_max']} us{extra}")
+            return 0
+        if params is not None:
+            prof = "pixhawk" if sensors == "ideal" else sensors
+            p = task.write_params(airframe=airframe, sensors=prof, map_file=map_file,
+                                  out=params, force=force)
+            err(f"SITL parameters for {airframe} (sensor noise of {prof}) written to {p}")
+            return 0
+        session, run_dir = task.run(airframe=airframe, port=port, host=bind, sensors=sensors,
+                                    map_file=map_file, dt=dt, seed=seed, out=out, force=force,
+                                    log=err)
+        d = session.to_dict() | {"run_dir": str(run_dir)}
+        if as_json:
+            emit_json(d)
+        else:
+            c = session.counters
+            err(f"{c['frames']} frames flown ({session.frames_per_s:.0f} frames/s), "
+                f"{c['resets']} resets, {c['duplicates']} duplicates, {c['out_of_order']} "
+                f"out of order, {c['bad_size'] + c['bad_magic'] + c['bad_frame_rate']} bad "
+                f"datagrams; run folder {run_dir}")
+        return 0
+
+    run_command(body)

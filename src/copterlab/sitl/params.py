@@ -1,0 +1,109 @@
+"""ArduPilot parameter files for flying a copterlab airframe in SITL (layer 10).
+
+:func:`sitl_parameters` is ``copterlab params export --format ardupilot`` (the frame,
+the converted gains, the motor and battery settings: :mod:`copterlab.control.params`)
+plus what the SITL session needs:
+
+* the outputs of the table (``SERVOn_FUNCTION``: Motor n = 32 + n, the tricopter's tail
+  servo Motor7 = 39; outputs the table does not use, 0), and the ESC calibration range
+  (``MOT_PWM_MIN``/``MOT_PWM_MAX``) the table reads throttle with;
+* ArduPilot builds its GPS, barometer and compass from the reply's truth, so the
+  profile's noise goes to its simulator: ``SIM_GPS_NOISE`` (the horizontal 1σ, m),
+  ``SIM_GPS_HZ``, ``SIM_GPS_LAG_MS``, ``SIM_BARO_RND`` (m), ``SIM_MAG_RND`` (mGauss =
+  1e-7 T); the IMU noise is copterlab's (``--sensors``), so ``SIM_GYR*_RND`` and
+  ``SIM_ACC*_RND`` are 0 and it is not added twice;
+* a profile with a rangefinder: ``RNGFND1_TYPE`` 100 (SITL: the reply's ``rng_1``),
+  pointing down, with its range limits;
+* ``SIM_BATT_VOLTAGE`` a full pack, ``SIM_BATT_CAP_AH`` the capacity.
+
+Names are those of ArduPilot Copter 4.5 (SIM_GPS_* became SIM_GPS1_* later; the stored
+SITL.cpp read shows both generations, docs/sitl.md).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from copterlab.airframe.model import Airframe
+from copterlab.sensors.profile import SensorProfile
+
+PARAMS_DIR = Path(__file__).resolve().parent / "params"
+SHIPPED_PROFILE = "pixhawk"  # the sensor profile the shipped files are written for
+MOTOR1_FUNCTION = 33  # SRV_Channel::k_motor1; Motor n = 32 + n
+TESLA_PER_MGAUSS = 1e-7
+
+
+def sitl_parameters(airframe: Airframe, profile: SensorProfile, output_map=None
+                    ) -> tuple[dict[str, float], set[str], list[str]]:
+    """(values in file order, the integer ones, header lines) of the SITL parameter file
+    for ``airframe`` flown with sensor ``profile`` and the output table ``output_map``
+    (default: :func:`copterlab.sitl.mapping.default_map`)."""
+    from copterlab.control.params import export_params
+    from copterlab.control.params.catalog import VERSIONS
+    from copterlab.sitl.mapping import default_map
+
+    omap = output_map or default_map(airframe)
+    res = export_params(airframe, fmt="ardupilot")
+    values = dict(res.values)
+    ints = set(res.integers)
+
+    def put(name: str, v: float, integer: bool = False) -> None:
+        values[name] = float(v)
+        if integer:
+            ints.add(name)
+
+    by_channel = {o.channel: o for o in omap.outputs}
+    if airframe.n_servos:  # AP_MotorsTri: motors 1, 2, 4 and the yaw servo on output 7
+        functions = {1: 33, 2: 34, 4: 36, 7: 39}
+    else:
+        functions = {m: MOTOR1_FUNCTION + m - 1 for m in range(1, 5)}
+    for ch in range(1, max(8, max(by_channel)) + 1):
+        put(f"SERVO{ch}_FUNCTION", functions.get(ch, 0) if ch in by_channel else 0, True)
+    rotor_rows = [o for o in omap.outputs if o.actuator.startswith("rotor")]
+    put("MOT_PWM_MIN", rotor_rows[0].pwm_min, True)
+    put("MOT_PWM_MAX", rotor_rows[0].pwm_max, True)
+    for o in omap.outputs:
+        if o.actuator.startswith("servo"):
+            put(f"SERVO{o.channel}_MIN", o.pwm_min, True)
+            put(f"SERVO{o.channel}_MAX", o.pwm_max, True)
+            put(f"SERVO{o.channel}_TRIM", o.pwm_trim, True)
+            put(f"SERVO{o.channel}_REVERSED", 1 if o.reversed else 0, True)
+    for name in ("SIM_GYR1_RND", "SIM_GYR2_RND", "SIM_ACC1_RND", "SIM_ACC2_RND"):
+        put(name, 0.0)
+    g, b, m, r = profile.gps, profile.baro, profile.mag, profile.rangefinder
+    put("SIM_GPS_NOISE", g.pos_noise_m[0] if g else 0.0)
+    if g and g.rate_hz:
+        put("SIM_GPS_HZ", g.rate_hz, True)
+    put("SIM_GPS_LAG_MS", round(1000.0 * g.latency_s) if g else 0, True)
+    put("SIM_BARO_RND", b.noise_m if b else 0.0)
+    put("SIM_MAG_RND", m.noise_t / TESLA_PER_MGAUSS if m else 0.0)
+    if r is not None:
+        put("RNGFND1_TYPE", 100, True)
+        put("RNGFND1_ORIENT", 25, True)
+        put("RNGFND1_MIN_CM", round(100.0 * r.min_m), True)
+        put("RNGFND1_MAX_CM", round(100.0 * min(r.max_m, 700.0)), True)
+    prop = airframe.propulsion
+    if prop is not None:
+        put("SIM_BATT_VOLTAGE", 4.2 * prop.battery.cells)
+        put("SIM_BATT_CAP_AH", prop.battery.capacity_mah / 1000.0)
+    header = [f"{VERSIONS['ardupilot']} SITL parameters for copterlab airframe {airframe.name}",
+              f"sensor noise of profile {profile.name}; output table {omap.source}",
+              "written by copterlab sitl --params (docs/sitl.md); gains as copterlab params "
+              "export writes them (docs/params.md)"]
+    header += [f"note: {n}" for n in res.notes]
+    return values, ints, header
+
+
+def render_sitl_parameters(airframe: Airframe, profile: SensorProfile, output_map=None
+                           ) -> str:
+    """The text of the SITL parameter file (:func:`sitl_parameters`)."""
+    from copterlab.control.params.catalog import ARDUPILOT
+    from copterlab.control.params.files import render_param_file
+
+    values, ints, header = sitl_parameters(airframe, profile, output_map)
+    return render_param_file(values, ints, ARDUPILOT, header)
+
+
+def shipped_file(name: str) -> Path:
+    """The shipped SITL parameter file of preset ``name`` (``sitl/params/NAME.parm``)."""
+    return PARAMS_DIR / f"{name}.parm"

@@ -1,0 +1,450 @@
+"""The vehicle behind the SITL server: one compiled call a frame (layer 10).
+
+:class:`SitlVehicle` holds the full nonlinear model of an airframe (``dynamics``,
+integrated by ``integrate.rk4_step``), its sensor suite (``sensors.sensors_step``, the
+profile of ``--sensors``) and the output table (:mod:`copterlab.sitl.mapping`).
+:func:`sitl_frame` is the whole per-frame work, compiled: validate the datagram
+(:func:`copterlab.sitl.protocol.decode_header`), sort out the frame count, map the PWM
+to the actuator inputs, advance the model by 1/frame_rate in equal sub-steps no longer
+than the physics step (400 Hz frames: three steps of 0.833 ms), sample the sensors after
+each sub-step, and write the reply's values and a log row.
+
+Frame counts (ArduPilot's readme: the count increments each frame, restarts with SITL,
+and a frame is re-sent with the same count after 10 s without a reply):
+
+* the same count as the last frame: a duplicate, answered with the last reply again,
+  the model not advanced;
+* a count more than one ahead: frames lost, counted, the model advanced one frame (the
+  autopilot's clock follows the reply's timestamp);
+* a count of 0, or more than ``REORDER_WINDOW`` behind the last: SITL restarted — the
+  vehicle is put back on the ground at physics time 0 and the frame flown;
+* a count behind the last by at most ``REORDER_WINDOW`` (not 0): delivered out of
+  order, counted and dropped without a reply (its successor was answered already).
+
+Bad datagrams (wrong size, magic, a frame rate of 0) are counted and dropped; none
+changes the vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from copterlab.airframe.model import IDX_POS, IDX_QUAT, IDX_ROTOR, IDX_VEL, Airframe
+from copterlab.dynamics import derivative_into, pack_params
+from copterlab.errors import InputError
+from copterlab.integrate import rk4_step
+from copterlab.jit import kernel
+from copterlab.sensors import load_profile, new_measurements, new_sensor_state, pack_sensors
+from copterlab.sensors.kernels import sensors_init, sensors_step
+from copterlab.sensors.pack import (
+    S_RANGE,
+    SP_ON,
+    Y_ACCEL,
+    Y_GYRO,
+    Y_RANGE,
+)
+from copterlab.sitl.mapping import (
+    KIND_SERVO,
+    M_CHANNEL,
+    M_HI,
+    M_KIND,
+    M_LO,
+    M_MID,
+    M_PWM_MAX,
+    M_PWM_MIN,
+    M_PWM_TRIM,
+    M_SCALE,
+    OutputMap,
+    default_map,
+    pack_map,
+)
+from copterlab.sitl.protocol import (
+    H_COUNT,
+    H_RATE,
+    MAX_PACKET,
+    decode_header,
+    json_template,
+    pwm_at,
+)
+from copterlab.units import G0
+
+DEFAULT_DT = 1e-3  # the longest physics sub-step (s)
+REORDER_WINDOW = 16  # frames: a count this far behind the last is a late frame, not a restart
+
+# --- the control array S: configuration, the frame bookkeeping and the counters ----------
+S_LAST = 0  # frame count of the last frame flown (-1: none yet)
+S_RATE = 1  # frame rate the sub-steps are set for (0: none yet)
+S_NSUB = 2
+S_DT = 3  # sub-step, s
+S_K = 4  # physics sub-steps since the reset (the sensors' step index)
+S_T0 = 5  # physics time and step at the last change of rate
+S_K0 = 6
+S_PRIMED = 7  # the sensors have sampled the start state
+S_RANGE_ON = 8
+S_NR = 9
+S_RPM = 10  # 1: report motor.rpm
+S_LOG_DT = 11
+S_LOG_NEXT = 12
+S_LOG_ROW = 13
+S_LOG_SPLIT = 14  # log row the flight after the last reset starts at
+S_HDR = 15  # 3: decode_header's scratch
+# counters
+S_FRAMES = 18
+S_DUP = 19
+S_STALE = 20
+S_MISSED = 21
+S_RESETS = 22
+S_BAD_SIZE = 23
+S_BAD_MAGIC = 24
+S_BAD_RATE = 25
+S_SIZE = 26
+COUNTERS = {"frames": S_FRAMES, "duplicates": S_DUP, "out_of_order": S_STALE,
+            "missed": S_MISSED, "resets": S_RESETS, "bad_size": S_BAD_SIZE,
+            "bad_magic": S_BAD_MAGIC, "bad_frame_rate": S_BAD_RATE}
+
+# sitl_frame's verdicts
+F_STALE = 0  # no reply
+F_REPLY = 1
+F_DUPLICATE = 2  # reply again with the last reply
+F_RESET = 3  # the vehicle restarted on the ground, then flew the frame: reply
+F_NEED_RATE = 4  # a new frame rate: the caller sets it up (set_rate) and calls again
+F_NONFINITE = 5  # the model left the finite numbers: reply withheld
+# < 0: protocol.BAD_* (counted, dropped)
+
+
+@kernel
+def _advance(x: np.ndarray, u: np.ndarray, P: np.ndarray, SP: np.ndarray, ss: np.ndarray,
+             y: np.ndarray, work: np.ndarray, xdot: np.ndarray, S: np.ndarray) -> None:
+    """The physics of one frame: ``S[S_NSUB]`` RK4 steps of ``S[S_DT]`` with the inputs
+    ``u`` held, the sensors sampling the state after each (the one place SITL steps the
+    plant)."""
+    dt = S[S_DT]
+    k0 = S[S_K0]
+    t0 = S[S_T0]
+    k = int(S[S_K])
+    for _ in range(int(S[S_NSUB])):
+        rk4_step(t0 + (k - k0) * dt, x, u, P, dt, work)
+        k += 1
+        t = t0 + (k - k0) * dt
+        derivative_into(t, x, u, P, xdot)
+        sensors_step(k, t, x, xdot, SP, ss, y)
+    S[S_K] = k
+
+
+@kernel
+def _restart(x: np.ndarray, x0: np.ndarray, SP: np.ndarray, ss: np.ndarray, y: np.ndarray,
+             S: np.ndarray) -> None:
+    for i in range(x.shape[0]):
+        x[i] = x0[i]
+    sensors_init(SP, ss)
+    for i in range(y.shape[0]):
+        y[i] = 0.0
+    S[S_K] = 0.0
+    S[S_K0] = 0.0
+    S[S_T0] = 0.0
+    S[S_PRIMED] = 0.0
+    S[S_LOG_NEXT] = 0.0
+    S[S_LOG_SPLIT] = S[S_LOG_ROW]
+
+
+@kernel
+def _map_inputs(buf: np.ndarray, channels: int, M: np.ndarray, u: np.ndarray) -> None:
+    """PWM → actuator inputs through the output table ``M`` (mapping.pack_map)."""
+    for a in range(M.shape[0]):
+        ch = int(M[a, M_CHANNEL])
+        p = float(pwm_at(buf, ch)) if ch < channels else 0.0
+        if int(M[a, M_KIND]) == KIND_SERVO:
+            if p <= 0.0:  # not driven: hold the middle
+                u[a] = M[a, M_MID]
+                continue
+            trim = M[a, M_PWM_TRIM]
+            if p >= trim:
+                frac = min((p - trim) / (M[a, M_PWM_MAX] - trim), 1.0)
+            else:
+                frac = max((p - trim) / (trim - M[a, M_PWM_MIN]), -1.0)
+            u[a] = min(max(M[a, M_MID] + frac * M[a, M_SCALE], M[a, M_LO]), M[a, M_HI])
+        else:
+            lo = M[a, M_PWM_MIN]
+            d = (p - lo) / (M[a, M_PWM_MAX] - lo)
+            u[a] = min(max(d, 0.0), 1.0) * M[a, M_SCALE]
+
+
+@kernel
+def _finite(x: np.ndarray) -> bool:
+    ok = True
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            ok = False
+    return ok
+
+
+@kernel
+def _outputs(t: float, x: np.ndarray, y: np.ndarray, S: np.ndarray, out: np.ndarray) -> None:
+    """The reply's values in protocol.json_template's order."""
+    out[0] = t
+    for c in range(3):
+        out[1 + c] = y[Y_GYRO + c]
+        out[4 + c] = y[Y_ACCEL + c]
+        out[7 + c] = x[IDX_POS + c]
+        out[10 + c] = x[IDX_VEL + c]
+    for c in range(4):
+        out[13 + c] = x[IDX_QUAT + c]
+    j = 17
+    if S[S_RANGE_ON] > 0.0:
+        out[j] = y[Y_RANGE]
+        j += 1
+    if S[S_RPM] > 0.0:
+        for i in range(int(S[S_NR])):
+            out[j + i] = x[IDX_ROTOR + i] * (30.0 / math.pi)
+
+
+@kernel
+def _log(t: float, x: np.ndarray, u: np.ndarray, S: np.ndarray, LOG: np.ndarray) -> None:
+    row = int(S[S_LOG_ROW])
+    if t + 1e-12 < S[S_LOG_NEXT] or row >= LOG.shape[0]:
+        return
+    LOG[row, 0] = t
+    for i in range(x.shape[0]):
+        LOG[row, 1 + i] = x[i]
+    for a in range(u.shape[0]):
+        LOG[row, 1 + x.shape[0] + a] = u[a]
+    S[S_LOG_ROW] = row + 1
+    S[S_LOG_NEXT] = t + S[S_LOG_DT]
+
+
+@kernel
+def sitl_frame(buf: np.ndarray, n: int, S: np.ndarray, x: np.ndarray, x0: np.ndarray,
+               u: np.ndarray, P: np.ndarray, SP: np.ndarray, ss: np.ndarray, y: np.ndarray,
+               work: np.ndarray, xdot: np.ndarray, M: np.ndarray, out: np.ndarray,
+               LOG: np.ndarray) -> int:
+    """One datagram (``n`` bytes of ``buf``) through the vehicle: a verdict ``F_*`` (or a
+    negative ``protocol.BAD_*``); ``out`` holds the reply's values after F_REPLY and
+    F_RESET. Nothing but the counters changes for a datagram that is not flown."""
+    hdr = S[S_HDR : S_HDR + 3]
+    ch = decode_header(buf, n, hdr)
+    if ch < 0:
+        if ch == -1:
+            S[S_BAD_SIZE] += 1.0
+        elif ch == -2:
+            S[S_BAD_MAGIC] += 1.0
+        else:
+            S[S_BAD_RATE] += 1.0
+        return ch
+    if hdr[H_RATE] != S[S_RATE]:
+        return F_NEED_RATE
+    cnt = hdr[H_COUNT]
+    last = S[S_LAST]
+    verdict = F_REPLY
+    if last >= 0.0:
+        if cnt == last:
+            S[S_DUP] += 1.0
+            return F_DUPLICATE
+        if cnt < last:
+            if cnt != 0.0 and last - cnt <= REORDER_WINDOW:
+                S[S_STALE] += 1.0
+                return F_STALE
+            _restart(x, x0, SP, ss, y, S)
+            S[S_RESETS] += 1.0
+            verdict = F_RESET
+        elif cnt > last + 1.0:
+            S[S_MISSED] += cnt - last - 1.0
+    S[S_LAST] = cnt
+    S[S_FRAMES] += 1.0
+    _map_inputs(buf, ch, M, u)
+    if S[S_PRIMED] == 0.0:  # the sensors' first sample: the start state
+        t_start = S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT]
+        derivative_into(t_start, x, u, P, xdot)
+        sensors_step(int(S[S_K]), t_start, x, xdot, SP, ss, y)
+        S[S_PRIMED] = 1.0
+        _log(t_start, x, u, S, LOG)
+    _advance(x, u, P, SP, ss, y, work, xdot, S)
+    t = S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT]
+    if not _finite(x):
+        return F_NONFINITE
+    _outputs(t, x, y, S, out)
+    _log(t, x, u, S, LOG)
+    return verdict
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flight's log (between resets): time (s), states and inputs, time first."""
+
+    time_s: np.ndarray
+    states: np.ndarray
+    inputs: np.ndarray
+
+
+def ground_state(airframe: Airframe, servo_angles) -> np.ndarray:
+    """Level on the landing gear (static sink included), rotors stopped, the servos at
+    ``servo_angles``, a full battery."""
+    from copterlab.sim.closed_loop import resting_altitude
+
+    x = np.zeros(airframe.n_states)
+    x[IDX_QUAT] = 1.0
+    h = resting_altitude(airframe)
+    if airframe.contact is not None:
+        h -= airframe.mass_kg * G0 / (len(airframe.contact.points_m)
+                                      * airframe.contact.stiffness_n_m)
+    x[IDX_POS + 2] = -h
+    x[IDX_ROTOR + airframe.n_rotors : IDX_ROTOR + airframe.n_rotors + airframe.n_servos] = \
+        servo_angles
+    return x
+
+
+LOG_CHUNK = 8192
+
+
+class SitlVehicle:
+    """An airframe flown by ArduPilot's servo packets (see the module docstring).
+
+    ``profile``: the sensor profile of the IMU (and rangefinder), a name or file
+    (default ``ideal``); ``output_map`` the output table (default: ArduPilot's standard
+    wiring, :func:`copterlab.sitl.mapping.default_map`); ``dt_max`` the longest physics
+    sub-step; ``start``: the state a (re)start puts the vehicle in (default: on the
+    ground, :func:`ground_state`); ``log_dt``: the log's sample interval (s); ``rpm``:
+    report each rotor's speed (``motor.rpm``).
+    """
+
+    def __init__(self, airframe: Airframe, *, profile: str = "ideal",
+                 output_map: OutputMap | None = None, dt_max: float = DEFAULT_DT,
+                 seed: int = 0, start: np.ndarray | None = None, log_dt: float = 0.01,
+                 rpm: bool = True) -> None:
+        if not (dt_max > 0 and math.isfinite(dt_max)):
+            raise InputError(f"--dt: must be a finite step > 0 s, got {dt_max!r}")
+        if not (log_dt > 0 and math.isfinite(log_dt)):
+            raise InputError(f"log_dt: must be > 0 s, got {log_dt!r}")
+        self.airframe = airframe
+        self.profile = load_profile(profile)
+        imu = self.profile.imu
+        if imu is None or imu.gyro is None or imu.accel is None:
+            raise InputError(f"--sensors {self.profile.name}: ArduPilot needs a gyroscope and "
+                             "an accelerometer, and this profile lacks "
+                             f"{'an IMU' if imu is None else 'one of them'}")
+        self.dt_max = float(dt_max)
+        self.seed = int(seed)
+        self.output_map = output_map if output_map is not None else default_map(airframe)
+        self.M = pack_map(self.output_map, airframe)
+        self.P = pack_params(airframe)
+        nx, nu = airframe.n_states, airframe.n_inputs
+        self._wmax = tuple(r.speed_max_rad_s for r in airframe.rotors)
+        self.SP = self._pack(self.dt_max)  # validates the profile at the longest step
+        self.rangefinder = bool(self.SP[SP_ON + S_RANGE] > 0.0)
+        mid = [self.M[a, M_MID] for a in range(airframe.n_rotors, nu)]
+        self.x0 = (ground_state(airframe, mid) if start is None
+                   else np.array(start, dtype=float))
+        if self.x0.shape != (nx,):
+            raise InputError(f"start: expected {nx} states, got shape {self.x0.shape}")
+        self.x = self.x0.copy()
+        self.u = np.zeros(nu)
+        self.ss = new_sensor_state(self.SP)
+        self.y = new_measurements(self.SP)
+        self.work = np.zeros((5, nx))
+        self.xdot = np.zeros(nx)
+        self.buf = np.zeros(MAX_PACKET, dtype=np.uint8)
+        self.S = np.zeros(S_SIZE)
+        self.S[S_LAST] = -1.0
+        self.S[S_RANGE_ON] = 1.0 if self.rangefinder else 0.0
+        self.S[S_NR] = airframe.n_rotors
+        self.S[S_RPM] = 1.0 if rpm else 0.0
+        self.S[S_LOG_DT] = log_dt
+        n_rpm = airframe.n_rotors if rpm else 0
+        self.template = json_template(rangefinder=self.rangefinder, n_rpm=n_rpm)
+        self.out = np.zeros(17 + int(self.rangefinder) + n_rpm)
+        self._chunks: list[np.ndarray] = []
+        self.LOG = np.zeros((LOG_CHUNK, 1 + nx + nu))
+        self._flights: list[Flight] = []
+        self.last_reply = b""
+
+    def _pack(self, dt: float) -> np.ndarray:
+        return pack_sensors(self.profile, dt=dt, seed=self.seed,
+                            rotor_speed_max_rad_s=self._wmax)
+
+    def set_rate(self, rate_hz: int) -> None:
+        """Set the sub-steps up for frames of 1/``rate_hz`` s: the fewest equal steps no
+        longer than ``dt_max``. The sensors are packed for that step and restarted."""
+        frame = 1.0 / rate_hz
+        n = max(1, math.ceil(frame / self.dt_max - 1e-9))
+        dt = frame / n
+        S = self.S
+        S[S_T0] = S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT]
+        S[S_K0] = S[S_K]
+        S[S_NSUB], S[S_DT], S[S_RATE] = n, dt, rate_hz
+        self.SP = self._pack(dt)
+        sensors_init(self.SP, self.ss)
+        S[S_PRIMED] = 0.0
+
+    @property
+    def time_s(self) -> float:
+        """Physics time since the last (re)start (s)."""
+        S = self.S
+        return float(S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT])
+
+    def handle(self, n: int) -> int:
+        """Fly the ``n``-byte datagram in :attr:`buf`; the verdict (``F_*`` or a negative
+        ``protocol.BAD_*``). After F_REPLY and F_RESET :attr:`out` holds the reply's values."""
+        code = sitl_frame(self.buf, n, self.S, self.x, self.x0, self.u, self.P, self.SP,
+                          self.ss, self.y, self.work, self.xdot, self.M, self.out, self.LOG)
+        if code == F_NEED_RATE:
+            self.set_rate(int(self.S[S_HDR]))
+            code = sitl_frame(self.buf, n, self.S, self.x, self.x0, self.u, self.P, self.SP,
+                              self.ss, self.y, self.work, self.xdot, self.M, self.out,
+                              self.LOG)
+        if code == F_RESET:
+            self._split()
+        if self.S[S_LOG_ROW] >= LOG_CHUNK - 2:  # a frame logs at most two rows
+            moved = int(self.S[S_LOG_ROW])
+            self._chunks.append(self.LOG[:moved])
+            self.LOG = np.zeros_like(self.LOG)
+            self.S[S_LOG_ROW] = 0.0
+            self.S[S_LOG_SPLIT] -= moved
+        return code
+
+    def reply(self, code: int) -> bytes | None:
+        """The datagram answering verdict ``code``: the JSON reply, the last one again for a
+        duplicate, None for a frame not answered."""
+        if code == F_REPLY or code == F_RESET:
+            self.last_reply = (self.template % tuple(self.out.tolist())).encode()
+            return self.last_reply
+        if code == F_DUPLICATE:
+            return self.last_reply or None
+        return None
+
+    def feed(self, data: bytes) -> bytes | None:
+        """One datagram in, its reply (or None) out — :meth:`handle` and :meth:`reply` for
+        callers holding bytes (tests, the fuzzer)."""
+        n = min(len(data), MAX_PACKET)
+        self.buf[:n] = np.frombuffer(data[:n], dtype=np.uint8)
+        return self.reply(self.handle(len(data) if len(data) <= MAX_PACKET else MAX_PACKET + 1))
+
+    def counters(self) -> dict[str, int]:
+        """How many frames were flown, duplicated, out of order, missed, restarted, and
+        how many datagrams were dropped for each fault."""
+        return {k: int(self.S[i]) for k, i in COUNTERS.items()}
+
+    def _rows(self) -> np.ndarray:
+        return np.concatenate([*self._chunks, self.LOG[: int(self.S[S_LOG_ROW])]])
+
+    def _split(self) -> None:
+        """At a reset: the rows before the new flight become a finished flight."""
+        rows = self._rows()
+        cut = len(rows) - (int(self.S[S_LOG_ROW]) - int(self.S[S_LOG_SPLIT]))
+        if cut > 0:
+            self._flights.append(self._flight(rows[:cut]))
+        keep = rows[cut:]
+        self._chunks = []
+        self.LOG[: len(keep)] = keep
+        self.S[S_LOG_ROW] = len(keep)
+        self.S[S_LOG_SPLIT] = 0.0
+
+    def _flight(self, rows: np.ndarray) -> Flight:
+        nx = self.airframe.n_states
+        return Flight(rows[:, 0].copy(), rows[:, 1 : 1 + nx].copy(), rows[:, 1 + nx :].copy())
+
+    def flights(self) -> list[Flight]:
+        """Every flight so far, in order (a reset ends one); the last is in progress."""
+        rows = self._rows()
+        return [*self._flights, *([self._flight(rows)] if len(rows) else [])]

@@ -1,0 +1,79 @@
+"""``copterlab sitl``: serve ArduPilot's JSON SITL interface with copterlab's model
+(:mod:`copterlab.sitl`; docs/sitl.md)."""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Callable
+from pathlib import Path
+
+
+def prepare(*, airframe: str, sensors: str = "ideal", map_file: Path | None = None,
+            dt: float = 1e-3, seed: int = 0, rpm: bool = True):
+    """The vehicle a session flies (every input checked): SitlVehicle."""
+    from copterlab.airframe import load_airframe
+    from copterlab.sitl import SitlVehicle, default_map, load_map
+
+    a = load_airframe(airframe)
+    omap = load_map(map_file, a) if map_file is not None else default_map(a)
+    return SitlVehicle(a, profile=sensors, output_map=omap, dt_max=dt, seed=seed, rpm=rpm)
+
+
+def show_map(*, airframe: str, map_file: Path | None = None) -> list[dict]:
+    """The output table of ``airframe`` (default, or ``map_file``) as rows."""
+    from copterlab.airframe import load_airframe
+    from copterlab.sitl import default_map, load_map
+
+    a = load_airframe(airframe)
+    return (load_map(map_file, a) if map_file is not None else default_map(a)).rows()
+
+
+def write_params(*, airframe: str, sensors: str = "pixhawk", map_file: Path | None = None,
+                 out: Path, force: bool = False) -> Path:
+    """The ArduPilot SITL parameter file of ``airframe`` with ``sensors``' noise."""
+    from copterlab.airframe import load_airframe
+    from copterlab.io import check_writable_parent, prepare_out, write_text
+    from copterlab.sensors import load_profile
+    from copterlab.sitl import default_map, load_map
+    from copterlab.sitl.params import render_sitl_parameters
+
+    prepare_out(out, force, option="--params")
+    check_writable_parent(out, option="--params")
+    a = load_airframe(airframe)
+    omap = load_map(map_file, a) if map_file is not None else default_map(a)
+    write_text(out, render_sitl_parameters(a, load_profile(sensors), omap))
+    return out
+
+
+def run(*, airframe: str, port: int = 9002, host: str = "127.0.0.1", sensors: str = "ideal",
+        map_file: Path | None = None, dt: float = 1e-3, seed: int = 0, out: Path | None = None,
+        force: bool = False, log: Callable[[str], None] | None = None,
+        max_frames: int | None = None, idle_s: float | None = None,
+        stop: Callable[[], bool] | None = None, ready: Callable[[], None] | None = None):
+    """Serve until the session ends, then write its run folder (default
+    runs/sitl-<airframe>-<timestamp>). Returns (Session, run folder)."""
+    from copterlab.io import check_writable_parent, prepare_out
+    from copterlab.sitl.protocol import encode_packet
+    from copterlab.sitl.server import bind, serve, write_run
+
+    vehicle = prepare(airframe=airframe, sensors=sensors, map_file=map_file, dt=dt, seed=seed)
+    run_dir = out if out is not None else Path("runs") / (
+        f"sitl-{vehicle.airframe.name}-{_time.strftime('%Y%m%d-%H%M%S')}")
+    prepare_out(run_dir, force)
+    check_writable_parent(run_dir)
+    sock = bind(port, host)
+    try:
+        # compile (or load) the frame kernel before the autopilot's first frame waits on it
+        warm = prepare(airframe=airframe, sensors=sensors, map_file=map_file, dt=dt, seed=seed)
+        warm.feed(encode_packet(400, 0, [0] * 16))
+        if log is not None:
+            log(f"listening on {host}:{sock.getsockname()[1]} for ArduPilot "
+                f"(sim_vehicle.py -f JSON:{host}); Ctrl-C ends the session")
+        if ready is not None:
+            ready()
+        session = serve(vehicle, sock, log=log, stop=stop, max_frames=max_frames,
+                        idle_s=idle_s)
+    finally:
+        sock.close()
+    write_run(vehicle, session, run_dir, info={"port": port, "run_dir": str(run_dir)})
+    return session, run_dir
