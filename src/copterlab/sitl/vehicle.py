@@ -246,6 +246,8 @@ def sitl_frame(buf: np.ndarray, n: int, S: np.ndarray, x: np.ndarray, x0: np.nda
             if cnt != 0.0 and last - cnt <= REORDER_WINDOW:
                 S[S_STALE] += 1.0
                 return F_STALE
+            S[S_LOG_NEXT] = -1.0  # the flight ends with its last state
+            _log(S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT], x, u, S, LOG)
             _restart(x, x0, SP, ss, y, S)
             S[S_RESETS] += 1.0
             verdict = F_RESET
@@ -447,4 +449,6 @@ class SitlVehicle:
     def flights(self) -> list[Flight]:
         """Every flight so far, in order (a reset ends one); the last is in progress."""
         rows = self._rows()
+        if len(rows) and self.time_s > rows[-1, 0] + 1e-12:  # up to the state now
+            rows = np.vstack([rows, np.concatenate([[self.time_s], self.x, self.u])])
         return [*self._flights, *([self._flight(rows)] if len(rows) else [])]
