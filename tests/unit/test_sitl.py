@@ -248,3 +248,27 @@ def test_show_map_json():
     assert r.returncode == 0, r.stderr
     rows = json.loads(r.stdout)
     assert sorted(x["channel"] for x in rows) == [1, 2, 3, 4]
+
+
+def test_numbers_are_written_as_strtod_and_json_read_them():
+    """The reply's numbers are formatted in the compiled frame call (protocol.put_number):
+    9 significant digits for ArduPilot's floats, 17 for its doubles."""
+    from copterlab.sitl.protocol import put_number
+
+    rng = np.random.default_rng(1)
+    values = [0.0, -0.0, 1.0, -1.0, 0.0025, 1e-7, 123456.789, 9.80665, 1e20, -3.14159e-12,
+              0.99999999999, 9.9999999995, 99999.99999999, 1e-5, 1e-6, 1e15, 1e16, 2.5e300,
+              5e-300, *(10.0 ** rng.uniform(-12, 12, 300) * rng.choice([-1, 1], 300))]
+    buf = np.zeros(64, dtype=np.uint8)
+    for digits, tol in ((9, 5.1e-9), (17, 4e-16)):
+        for v in values:
+            n = put_number(float(v), digits, buf, 0)
+            text = buf[:n].tobytes().decode()
+            back = json.loads(text)
+            assert float(text) == back
+            assert abs(back - v) <= tol * abs(v) + 1e-280, (v, text)
+            assert len(text) <= digits + 8
+    for v, want in ((0.0025, "0.0025"), (-9.80665, "-9.80665"), (1500.0, "1500"),
+                    (1e-7, "1e-7"), (2.5e20, "2.5e20"), (0.0, "0")):
+        n = put_number(v, 9, buf, 0)
+        assert buf[:n].tobytes().decode() == want

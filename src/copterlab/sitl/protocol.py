@@ -19,6 +19,7 @@ builds a packet as ArduPilot does (tests, the benchmark client).
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 
@@ -140,24 +141,143 @@ O_RPM = 18  # one per rotor, rev/min
 O_BASE = O_RPM
 
 
-def json_template(*, rangefinder: bool, n_rpm: int) -> str:
-    """The %-format of the reply for the output slots (``O_*``): ArduPilot reads
-    timestamp and position as doubles (``%r``: shortest round trip), the rest as floats
-    (9 significant digits round-trip a float32)."""
-    f = "%.9g"
+FLOAT_MARK = 1  # a value ArduPilot reads as a float: 9 significant digits
+DOUBLE_MARK = 2  # a value it reads as a double (timestamp, position): 17 digits
+
+
+def json_template(*, rangefinder: bool, n_rpm: int) -> bytes:
+    """The reply with a mark byte where each output slot's value goes (``O_*`` order):
+    ``FLOAT_MARK`` for what ArduPilot reads as a float (9 significant digits round-trip a
+    float32), ``DOUBLE_MARK`` for timestamp and position, which it reads as doubles.
+    :func:`write_reply` fills it in."""
+    f, d = chr(FLOAT_MARK), chr(DOUBLE_MARK)
     v3 = f"[{f},{f},{f}]"
-    parts = ['"timestamp":%r', f'"imu":{{"gyro":{v3},"accel_body":{v3}}}',
-             '"position":[%r,%r,%r]', f'"velocity":{v3}', f'"quaternion":[{f},{f},{f},{f}]']
+    parts = [f'"timestamp":{d}', f'"imu":{{"gyro":{v3},"accel_body":{v3}}}',
+             f'"position":[{d},{d},{d}]', f'"velocity":{v3}', f'"quaternion":[{f},{f},{f},{f}]']
     if rangefinder:
         parts.append(f'"rng_1":{f}')
     if n_rpm:
         parts.append('"motor":{"rpm":[' + ",".join([f] * n_rpm) + "]}")
-    return "\n{" + ",".join(parts) + "}\n"
+    return ("\n{" + ",".join(parts) + "}\n").encode("ascii")
 
 
-def reply_slots(*, rangefinder: bool, n_rpm: int) -> list[int]:
-    """The output slots :func:`json_template` formats, in its order."""
-    slots = list(range(O_RANGE))
-    if rangefinder:
-        slots.append(O_RANGE)
-    return slots + list(range(O_RPM, O_RPM + n_rpm))
+@kernel
+def _put_digits(m: int, nd: int, buf: np.ndarray, pos: int) -> int:
+    div = 1
+    for _ in range(nd - 1):
+        div *= 10
+    for _ in range(nd):
+        q = m // div
+        buf[pos] = 48 + q
+        pos += 1
+        m -= q * div
+        div //= 10
+    return pos
+
+
+@kernel
+def _scaled(v: float, digits: int, e: int) -> int:
+    """round(v · 10^(digits − 1 − e)): v's leading ``digits`` digits as an integer."""
+    if e < 290:
+        return int(round(v * 10.0 ** (digits - 1 - e)))
+    return int(round(v / 10.0 ** (e - digits + 1)))
+
+
+@kernel
+def put_number(v: float, digits: int, buf: np.ndarray, pos: int) -> int:
+    """Write ``v`` rounded to ``digits`` significant digits into ``buf`` at ``pos`` as
+    JSON and C's ``strtod`` read it (positional for exponents −5..15, ``1.5e-07``
+    otherwise, trailing zeros dropped; ``nan``, ``inf`` for the non-finite); returns the
+    position after it."""
+    if v != v:
+        buf[pos] = 110
+        buf[pos + 1] = 97
+        buf[pos + 2] = 110
+        return pos + 3
+    if v < 0.0:
+        buf[pos] = 45
+        pos += 1
+        v = -v
+    if v == np.inf:
+        buf[pos] = 105
+        buf[pos + 1] = 110
+        buf[pos + 2] = 102
+        return pos + 3
+    if v < 1e-280:
+        buf[pos] = 48
+        return pos + 1
+    e = int(math.floor(math.log10(v)))
+    top = 1
+    for _ in range(digits):
+        top *= 10
+    m = _scaled(v, digits, e)
+    if m < top // 10:  # log10 a little high
+        e -= 1
+        m = _scaled(v, digits, e)
+    if m >= top:  # rounded up to the next power of ten (or log10 a little low)
+        m = (m + 5) // 10
+        e += 1
+    nd = digits
+    while nd > 1 and m % 10 == 0:
+        m //= 10
+        nd -= 1
+    if -5 <= e < 0:
+        buf[pos] = 48
+        buf[pos + 1] = 46
+        pos += 2
+        for _ in range(-e - 1):
+            buf[pos] = 48
+            pos += 1
+        return _put_digits(m, nd, buf, pos)
+    if 0 <= e <= 15:
+        if nd <= e + 1:  # an integer
+            pos = _put_digits(m, nd, buf, pos)
+            for _ in range(e + 1 - nd):
+                buf[pos] = 48
+                pos += 1
+            return pos
+        div = 1
+        for _ in range(nd - e - 1):
+            div *= 10
+        pos = _put_digits(m // div, e + 1, buf, pos)
+        buf[pos] = 46
+        return _put_digits(m % div, nd - e - 1, buf, pos + 1)
+    # scientific: d.ddde±x
+    div = 1
+    for _ in range(nd - 1):
+        div *= 10
+    pos = _put_digits(m // div, 1, buf, pos)
+    if nd > 1:
+        buf[pos] = 46
+        pos = _put_digits(m % div, nd - 1, buf, pos + 1)
+    buf[pos] = 101
+    pos += 1
+    if e < 0:
+        buf[pos] = 45
+        pos += 1
+        e = -e
+    ne = 1 if e < 10 else (2 if e < 100 else 3)
+    return _put_digits(e, ne, buf, pos)
+
+
+@kernel
+def write_reply(template: np.ndarray, values: np.ndarray, buf: np.ndarray) -> int:
+    """The reply: ``template`` (:func:`json_template`, as uint8) with its marks replaced
+    by ``values`` in order, written into ``buf``; returns its length in bytes."""
+    pos = 0
+    j = 0
+    for i in range(template.shape[0]):
+        c = template[i]
+        if c == FLOAT_MARK:
+            pos = put_number(values[j], 9, buf, pos)
+            j += 1
+        elif c == DOUBLE_MARK:
+            pos = put_number(values[j], 17, buf, pos)
+            j += 1
+        else:
+            buf[pos] = c
+            pos += 1
+    return pos
+
+
+REPLY_MAX = 2048  # bytes: 3 + 12 motors' worth of numbers at 25 characters, and the keys

@@ -65,9 +65,11 @@ from copterlab.sitl.protocol import (
     H_COUNT,
     H_RATE,
     MAX_PACKET,
+    REPLY_MAX,
     decode_header,
     json_template,
     pwm_at,
+    write_reply,
 )
 from copterlab.units import G0
 
@@ -100,7 +102,8 @@ S_RESETS = 22
 S_BAD_SIZE = 23
 S_BAD_MAGIC = 24
 S_BAD_RATE = 25
-S_SIZE = 26
+S_REPLY_LEN = 26  # bytes of the reply in the transmit buffer
+S_SIZE = 27
 COUNTERS = {"frames": S_FRAMES, "duplicates": S_DUP, "out_of_order": S_STALE,
             "missed": S_MISSED, "resets": S_RESETS, "bad_size": S_BAD_SIZE,
             "bad_magic": S_BAD_MAGIC, "bad_frame_rate": S_BAD_RATE}
@@ -219,10 +222,11 @@ def _log(t: float, x: np.ndarray, u: np.ndarray, S: np.ndarray, LOG: np.ndarray)
 def sitl_frame(buf: np.ndarray, n: int, S: np.ndarray, x: np.ndarray, x0: np.ndarray,
                u: np.ndarray, P: np.ndarray, SP: np.ndarray, ss: np.ndarray, y: np.ndarray,
                work: np.ndarray, xdot: np.ndarray, M: np.ndarray, out: np.ndarray,
-               LOG: np.ndarray) -> int:
+               LOG: np.ndarray, tpl: np.ndarray, tx: np.ndarray) -> int:
     """One datagram (``n`` bytes of ``buf``) through the vehicle: a verdict ``F_*`` (or a
-    negative ``protocol.BAD_*``); ``out`` holds the reply's values after F_REPLY and
-    F_RESET. Nothing but the counters changes for a datagram that is not flown."""
+    negative ``protocol.BAD_*``). After F_REPLY and F_RESET ``out`` holds the reply's
+    values and ``tx`` the reply itself (``S[S_REPLY_LEN]`` bytes: the template ``tpl``
+    filled in). Nothing but the counters changes for a datagram that is not flown."""
     hdr = S[S_HDR : S_HDR + 3]
     ch = decode_header(buf, n, hdr)
     if ch < 0:
@@ -267,6 +271,7 @@ def sitl_frame(buf: np.ndarray, n: int, S: np.ndarray, x: np.ndarray, x0: np.nda
     if not _finite(x):
         return F_NONFINITE
     _outputs(t, x, y, S, out)
+    S[S_REPLY_LEN] = write_reply(tpl, out, tx)
     _log(t, x, u, S, LOG)
     return verdict
 
@@ -354,12 +359,13 @@ class SitlVehicle:
         self.S[S_RPM] = 1.0 if rpm else 0.0
         self.S[S_LOG_DT] = log_dt
         n_rpm = airframe.n_rotors if rpm else 0
-        self.template = json_template(rangefinder=self.rangefinder, n_rpm=n_rpm)
+        self.template = np.frombuffer(json_template(rangefinder=self.rangefinder,
+                                                    n_rpm=n_rpm), dtype=np.uint8).copy()
         self.out = np.zeros(17 + int(self.rangefinder) + n_rpm)
+        self.tx = np.zeros(REPLY_MAX, dtype=np.uint8)
         self._chunks: list[np.ndarray] = []
         self.LOG = np.zeros((LOG_CHUNK, 1 + nx + nu))
         self._flights: list[Flight] = []
-        self.last_reply = b""
 
     def _pack(self, dt: float) -> np.ndarray:
         return pack_sensors(self.profile, dt=dt, seed=self.seed,
@@ -389,12 +395,13 @@ class SitlVehicle:
         """Fly the ``n``-byte datagram in :attr:`buf`; the verdict (``F_*`` or a negative
         ``protocol.BAD_*``). After F_REPLY and F_RESET :attr:`out` holds the reply's values."""
         code = sitl_frame(self.buf, n, self.S, self.x, self.x0, self.u, self.P, self.SP,
-                          self.ss, self.y, self.work, self.xdot, self.M, self.out, self.LOG)
+                          self.ss, self.y, self.work, self.xdot, self.M, self.out, self.LOG,
+                          self.template, self.tx)
         if code == F_NEED_RATE:
             self.set_rate(int(self.S[S_HDR]))
             code = sitl_frame(self.buf, n, self.S, self.x, self.x0, self.u, self.P, self.SP,
                               self.ss, self.y, self.work, self.xdot, self.M, self.out,
-                              self.LOG)
+                              self.LOG, self.template, self.tx)
         if code == F_RESET:
             self._split()
         if self.S[S_LOG_ROW] >= LOG_CHUNK - 2:  # a frame logs at most two rows
@@ -405,14 +412,11 @@ class SitlVehicle:
             self.S[S_LOG_SPLIT] -= moved
         return code
 
-    def reply(self, code: int) -> bytes | None:
-        """The datagram answering verdict ``code``: the JSON reply, the last one again for a
-        duplicate, None for a frame not answered."""
-        if code == F_REPLY or code == F_RESET:
-            self.last_reply = (self.template % tuple(self.out.tolist())).encode()
-            return self.last_reply
-        if code == F_DUPLICATE:
-            return self.last_reply or None
+    def reply(self, code: int) -> np.ndarray | None:
+        """The datagram answering verdict ``code`` (a view of the transmit buffer): the JSON
+        reply, the last one again for a duplicate, None for a frame not answered."""
+        if code == F_REPLY or code == F_RESET or (code == F_DUPLICATE and self.S[S_REPLY_LEN]):
+            return self.tx[: int(self.S[S_REPLY_LEN])]
         return None
 
     def feed(self, data: bytes) -> bytes | None:
@@ -420,7 +424,8 @@ class SitlVehicle:
         callers holding bytes (tests, the fuzzer)."""
         n = min(len(data), MAX_PACKET)
         self.buf[:n] = np.frombuffer(data[:n], dtype=np.uint8)
-        return self.reply(self.handle(len(data) if len(data) <= MAX_PACKET else MAX_PACKET + 1))
+        r = self.reply(self.handle(len(data) if len(data) <= MAX_PACKET else MAX_PACKET + 1))
+        return None if r is None else r.tobytes()
 
     def counters(self) -> dict[str, int]:
         """How many frames were flown, duplicated, out of order, missed, restarted, and
