@@ -272,3 +272,25 @@ def test_numbers_are_written_as_strtod_and_json_read_them():
                     (1e-7, "1e-7"), (2.5e20, "2.5e20"), (0.0, "0")):
         n = put_number(v, 9, buf, 0)
         assert buf[:n].tobytes().decode() == want
+
+
+def test_the_output_tables_of_docs_sitl_md_are_the_defaults():
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "sitl.md").read_text()
+    rows = [r for r in doc.splitlines() if r.startswith("| `") and "FRAME_CLASS" not in r
+            and "/ " in r.split("|")[2]]
+    assert len(rows) == 3
+    seen = set()
+    for r in rows:
+        cells = [c.strip() for c in r.strip("|").split("|")]
+        names = [n.strip("` ") for n in cells[0].split(",")]
+        for name in names:
+            a = load_airframe(name)
+            got = {o.channel: o.actuator.replace("servo tail", "servo `tail`")
+                   for o in default_map(a).outputs}
+            want = {ch: c for ch, c in zip((1, 2, 3, 4, 7), cells[2:], strict=True)
+                    if c != "—"}
+            assert got == want, name
+            seen.add(name)
+    assert seen == set(list_presets())
