@@ -68,7 +68,8 @@ def run(*, airframe: str, port: int = 9002, host: str = "127.0.0.1", sensors: st
         warm.feed(encode_packet(400, 0, [0] * 16))
         if log is not None:
             log(f"listening on {host}:{sock.getsockname()[1]} for ArduPilot "
-                f"(sim_vehicle.py -f JSON:{host}); Ctrl-C ends the session")
+                f"(sim_vehicle.py -v ArduCopter -f JSON, docs/sitl.md); Ctrl-C ends the "
+                "session")
         if ready is not None:
             ready()
         session = serve(vehicle, sock, log=log, stop=stop, max_frames=max_frames,
