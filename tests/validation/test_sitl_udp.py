@@ -26,7 +26,8 @@ from copterlab.sitl import encode_packet, pwm_for
 from copterlab.sitl.mapping import default_map
 from copterlab.units import G0
 
-FORK = multiprocessing.get_context("fork")
+# spawn, not fork: the test process may hold threads (other tests' thread pools)
+CTX = multiprocessing.get_context("spawn")
 FIRST_REPLY_S = 300.0  # the server's first frame may load (or compile) its kernel
 REPLY_S = 5.0
 
@@ -132,11 +133,11 @@ class Server:
         self.port = s.getsockname()[1]
         s.close()
         self.out = tmp_path / "run"
-        self.ready, self.stop = FORK.Event(), FORK.Event()
-        self.proc = FORK.Process(target=_serve_child, args=(
+        self.ready, self.stop = CTX.Event(), CTX.Event()
+        self.proc = CTX.Process(target=_serve_child, args=(
             self.port, airframe, start_alt, str(self.out), self.ready, self.stop))
         self.proc.start()
-        assert self.ready.wait(120), "server did not start"
+        assert self.ready.wait(600), "server did not start"
         self.client = ArduPilotSide(self.port)
 
     def finish(self) -> dict:

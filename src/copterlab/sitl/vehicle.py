@@ -46,6 +46,7 @@ from copterlab.sensors.pack import (
     Y_GYRO,
     Y_RANGE,
 )
+from copterlab.sim.stages import is_finite
 from copterlab.sitl.mapping import (
     KIND_SERVO,
     M_CHANNEL,
@@ -176,15 +177,6 @@ def _map_inputs(buf: np.ndarray, channels: int, M: np.ndarray, u: np.ndarray) ->
 
 
 @kernel
-def _finite(x: np.ndarray) -> bool:
-    ok = True
-    for i in range(x.shape[0]):
-        if not np.isfinite(x[i]):
-            ok = False
-    return ok
-
-
-@kernel
 def _outputs(t: float, x: np.ndarray, y: np.ndarray, S: np.ndarray, out: np.ndarray) -> None:
     """The reply's values in protocol.json_template's order."""
     out[0] = t
@@ -268,7 +260,7 @@ def sitl_frame(buf: np.ndarray, n: int, S: np.ndarray, x: np.ndarray, x0: np.nda
         _log(t_start, x, u, S, LOG)
     _advance(x, u, P, SP, ss, y, work, xdot, S)
     t = S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT]
-    if not _finite(x):
+    if not is_finite(x):
         return F_NONFINITE
     _outputs(t, x, y, S, out)
     S[S_REPLY_LEN] = write_reply(tpl, out, tx)
