@@ -1,6 +1,6 @@
 """Frames per second and per-frame latency of ``copterlab sitl`` (docs/performance.md).
 
-    python benchmarks/sitl_frames.py [--frames 20000] [--airframe tricopter]
+    python benchmarks/sitl_frames.py [--frames 20000] [--airframe tricopter] [--pin]
 
 The server runs in a child process exactly as ``copterlab sitl`` serves (the library's
 ``serve`` on a loopback UDP socket); this process is ArduPilot's side in lock step, as
@@ -24,7 +24,9 @@ import time
 import numpy as np
 
 
-def _child(port: int, airframe: str, profile: str, ready, stop) -> None:
+def _child(port: int, airframe: str, profile: str, ready, stop, cpu: int | None) -> None:
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})  # the server on one core
     from copterlab.airframe import load_airframe
     from copterlab.sitl import SitlVehicle, encode_packet
     from copterlab.sitl.server import bind, serve
@@ -45,15 +47,22 @@ def _free_port() -> int:
     return port
 
 
-def round_trips(airframe: str, profile: str, rate: int, frames: int) -> dict:
+def round_trips(airframe: str, profile: str, rate: int, frames: int,
+                pin: bool = False) -> dict:
     """Lock-step frames against a server in another process: frames/s and latency."""
     from copterlab.sitl import encode_packet
 
     ctx = multiprocessing.get_context("spawn")
     port = _free_port()
     ready, stop = ctx.Event(), ctx.Event()
-    proc = ctx.Process(target=_child, args=(port, airframe, profile, ready, stop))
+    cpus = sorted(os.sched_getaffinity(0))
+    pin = pin and len(cpus) >= 2
+    proc = ctx.Process(target=_child, args=(port, airframe, profile, ready, stop,
+                                            cpus[0] if pin else None))
     proc.start()
+    mine = os.sched_getaffinity(0)
+    if pin:
+        os.sched_setaffinity(0, {cpus[1]})  # the client on another
     ready.wait(600)
     c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     c.bind(("127.0.0.1", 0))
@@ -75,6 +84,7 @@ def round_trips(airframe: str, profile: str, rate: int, frames: int) -> dict:
     wall = time.perf_counter() - t0
     stop.set()
     proc.join(30)
+    os.sched_setaffinity(0, mine)
     lat = lat[warm:] * 1e6
     return {"frames_per_s": (frames - warm) / wall,
             "frames_per_s_p50": 1e6 / float(np.median(lat)),
@@ -114,14 +124,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=20000)
     ap.add_argument("--airframe", default="tricopter")
+    ap.add_argument("--pin", action="store_true",
+                    help="server on the first CPU, client on the second")
     args = ap.parse_args()
     rows = []
     for rate, profile in ((1200, "ideal"), (400, "ideal"), (400, "pixhawk")):
         load0 = os.getloadavg()[0]
-        r = round_trips(args.airframe, profile, rate, args.frames)
+        r = round_trips(args.airframe, profile, rate, args.frames, pin=args.pin)
         r |= in_process(args.airframe, profile, rate, min(args.frames, 20000))
         r |= {"rate_hz": rate, "profile": profile, "load_1min": round(load0, 2),
-              "cpus": os.cpu_count()}
+              "cpus": os.cpu_count(), "pinned": args.pin}
         rows.append(r)
         print(json.dumps(r))
     print("\n| frames | profile | sub-steps | frames/s sustained | 1 / median round trip | "
