@@ -294,3 +294,21 @@ def test_the_output_tables_of_docs_sitl_md_are_the_defaults():
             assert got == want, name
             seen.add(name)
     assert seen == set(list_presets())
+
+
+def test_battery_reply_is_the_trims_pack_state(tri):
+    """At the hover trim the reply's battery voltage and current are the trim's loaded
+    pack voltage and current (copterlab.trim solves the same electric model)."""
+    trim = hover_trim(tri)
+    v = SitlVehicle(tri, start=trim.state(altitude_m=20.0))
+    r = json.loads(v.feed(encode_packet(400, 0, pwm_for(v.output_map, tri, trim.inputs))))
+    assert r["battery"]["voltage"] == pytest.approx(trim.battery_voltage_v, rel=1e-3)
+    assert r["battery"]["current"] == pytest.approx(trim.battery_current_a, rel=1e-2)
+    # standing with the motors off: the open-circuit voltage less the avionics' sag
+    g = json.loads(SitlVehicle(tri).feed(encode_packet(400, 0, [1000] * 16)))
+    prop = tri.propulsion
+    assert g["battery"]["current"] == pytest.approx(prop.avionics_current_a
+                                                    + prop.servo_current_a)
+    assert g["battery"]["voltage"] == pytest.approx(
+        4.2 * prop.battery.cells - g["battery"]["current"] * prop.battery.internal_resistance_ohm,
+        abs=1e-6)

@@ -129,23 +129,16 @@ def encode_packet(frame_rate: int, frame_count: int, pwm, *, channels: int | Non
 
 
 # --- the JSON reply ------------------------------------------------------------------------
-# output slots the frame kernel fills (copterlab.sitl.vehicle), in this order
-O_T = 0
-O_GYRO = 1  # 3, body FRD, rad/s
-O_ACCEL = 4  # 3, specific force, body FRD, m/s²
-O_POS = 7  # 3, NED, m
-O_VEL = 10  # 3, NED, m/s
-O_QUAT = 13  # 4, body → world, scalar first
-O_RANGE = 17  # rangefinder slant range, m
-O_RPM = 18  # one per rotor, rev/min
-O_BASE = O_RPM
-
-
+# The reply's values, in the order the frame kernel writes them (copterlab.sitl.vehicle):
+# timestamp (s); gyro (3, body FRD, rad/s); specific force (3, body FRD, m/s²); position
+# (3, NED, m); velocity (3, NED, m/s); quaternion (4, body → world, scalar first); then
+# as fitted: the rangefinder's slant range (m), each rotor's speed (rev/min), the
+# battery's voltage (V) and current (A).
 FLOAT_MARK = 1  # a value ArduPilot reads as a float: 9 significant digits
 DOUBLE_MARK = 2  # a value it reads as a double (timestamp, position): 17 digits
 
 
-def json_template(*, rangefinder: bool, n_rpm: int) -> bytes:
+def json_template(*, rangefinder: bool, n_rpm: int, battery: bool = False) -> bytes:
     """The reply with a mark byte where each output slot's value goes (``O_*`` order):
     ``FLOAT_MARK`` for what ArduPilot reads as a float (9 significant digits round-trip a
     float32), ``DOUBLE_MARK`` for timestamp and position, which it reads as doubles.
@@ -158,6 +151,8 @@ def json_template(*, rangefinder: bool, n_rpm: int) -> bytes:
         parts.append(f'"rng_1":{f}')
     if n_rpm:
         parts.append('"motor":{"rpm":[' + ",".join([f] * n_rpm) + "]}")
+    if battery:
+        parts.append(f'"battery":{{"voltage":{f},"current":{f}}}')
     return ("\n{" + ",".join(parts) + "}\n").encode("ascii")
 
 

@@ -33,10 +33,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from copterlab.airframe.model import IDX_POS, IDX_QUAT, IDX_ROTOR, IDX_VEL, Airframe
-from copterlab.dynamics import derivative_into, pack_params
+from copterlab.dynamics import (
+    MOTOR_ELECTRIC,
+    P_ESC_BRAKE,
+    P_ESC_ETA,
+    P_ESC_ILIM,
+    P_ESC_PWM,
+    P_I_AUX,
+    P_KT,
+    P_MOTOR_KIND,
+    P_RM,
+    derivative_into,
+    pack_params,
+    supply_voltage,
+)
 from copterlab.errors import InputError
 from copterlab.integrate import rk4_step
 from copterlab.jit import kernel
+from copterlab.propulsion import esc_currents
 from copterlab.sensors import load_profile, new_measurements, new_sensor_state, pack_sensors
 from copterlab.sensors.kernels import sensors_init, sensors_step
 from copterlab.sensors.pack import (
@@ -104,7 +118,8 @@ S_BAD_SIZE = 23
 S_BAD_MAGIC = 24
 S_BAD_RATE = 25
 S_REPLY_LEN = 26  # bytes of the reply in the transmit buffer
-S_SIZE = 27
+S_BATT = 27  # 1: report the battery's voltage and current (electric propulsion)
+S_SIZE = 28
 COUNTERS = {"frames": S_FRAMES, "duplicates": S_DUP, "out_of_order": S_STALE,
             "missed": S_MISSED, "resets": S_RESETS, "bad_size": S_BAD_SIZE,
             "bad_magic": S_BAD_MAGIC, "bad_frame_rate": S_BAD_RATE}
@@ -177,7 +192,20 @@ def _map_inputs(buf: np.ndarray, channels: int, M: np.ndarray, u: np.ndarray) ->
 
 
 @kernel
-def _outputs(t: float, x: np.ndarray, y: np.ndarray, S: np.ndarray, out: np.ndarray) -> None:
+def _battery(x: np.ndarray, u: np.ndarray, P: np.ndarray, nr: int) -> tuple[float, float]:
+    """The pack's loaded voltage (V) and current (A) as the derivative computes them."""
+    v = supply_voltage(x, u, P)
+    i = P[P_I_AUX]
+    for r in range(nr):
+        _, i_b = esc_currents(u[r], v, x[IDX_ROTOR + r], P[P_KT], P[P_RM], P[P_ESC_ILIM],
+                              P[P_ESC_ETA], int(P[P_ESC_PWM]), P[P_ESC_BRAKE] > 0.0)
+        i += i_b
+    return v, i
+
+
+@kernel
+def _outputs(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, y: np.ndarray,
+             S: np.ndarray, out: np.ndarray) -> None:
     """The reply's values in protocol.json_template's order."""
     out[0] = t
     for c in range(3):
@@ -188,12 +216,16 @@ def _outputs(t: float, x: np.ndarray, y: np.ndarray, S: np.ndarray, out: np.ndar
     for c in range(4):
         out[13 + c] = x[IDX_QUAT + c]
     j = 17
+    nr = int(S[S_NR])
     if S[S_RANGE_ON] > 0.0:
         out[j] = y[Y_RANGE]
         j += 1
     if S[S_RPM] > 0.0:
-        for i in range(int(S[S_NR])):
+        for i in range(nr):
             out[j + i] = x[IDX_ROTOR + i] * (30.0 / math.pi)
+        j += nr
+    if S[S_BATT] > 0.0:
+        out[j], out[j + 1] = _battery(x, u, P, nr)
 
 
 @kernel
@@ -262,7 +294,7 @@ def sitl_frame(buf: np.ndarray, n: int, S: np.ndarray, x: np.ndarray, x0: np.nda
     t = S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT]
     if not is_finite(x):
         return F_NONFINITE
-    _outputs(t, x, y, S, out)
+    _outputs(t, x, u, P, y, S, out)
     S[S_REPLY_LEN] = write_reply(tpl, out, tx)
     _log(t, x, u, S, LOG)
     return verdict
@@ -351,9 +383,12 @@ class SitlVehicle:
         self.S[S_RPM] = 1.0 if rpm else 0.0
         self.S[S_LOG_DT] = log_dt
         n_rpm = airframe.n_rotors if rpm else 0
-        self.template = np.frombuffer(json_template(rangefinder=self.rangefinder,
-                                                    n_rpm=n_rpm), dtype=np.uint8).copy()
-        self.out = np.zeros(17 + int(self.rangefinder) + n_rpm)
+        battery = self.P[P_MOTOR_KIND] == MOTOR_ELECTRIC
+        self.S[S_BATT] = 1.0 if battery else 0.0
+        self.template = np.frombuffer(json_template(
+            rangefinder=self.rangefinder, n_rpm=n_rpm, battery=battery),
+            dtype=np.uint8).copy()
+        self.out = np.zeros(17 + int(self.rangefinder) + n_rpm + 2 * int(battery))
         self.tx = np.zeros(REPLY_MAX, dtype=np.uint8)
         self._chunks: list[np.ndarray] = []
         self.LOG = np.zeros((LOG_CHUNK, 1 + nx + nu))
