@@ -78,6 +78,7 @@ def sitl_cmd(
                 f"{c['resets']} resets, {c['duplicates']} duplicates, {c['out_of_order']} "
                 f"out of order, {c['bad_size'] + c['bad_magic'] + c['bad_frame_rate']} bad "
                 f"datagrams; run folder {run_dir}")
-        return 0
+        # a model that left the finite numbers stopped the session: as a runtime guard
+        return 3 if session.ended_by == "nonfinite" else 0
 
     run_command(body)
