@@ -312,3 +312,18 @@ def test_battery_reply_is_the_trims_pack_state(tri):
     assert g["battery"]["voltage"] == pytest.approx(
         4.2 * prop.battery.cells - g["battery"]["current"] * prop.battery.internal_resistance_ohm,
         abs=1e-6)
+
+
+def test_the_map_example_of_docs_sitl_md_loads(tmp_path, tri):
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "sitl.md").read_text()
+    text = doc.split("```toml\n# tri-map.toml", 1)[1].split("```", 1)[0]
+    m = load_map(_write(tmp_path, text), tri)
+    tail = m.outputs[3]
+    assert (tail.channel, tail.actuator, tail.reversed) == (8, "servo tail", True)
+    v = SitlVehicle(tri, output_map=m)
+    v.feed(encode_packet(400, 0, [1000, 1000, 0, 1000, 0, 0, 0, 1600]))
+    w = SitlVehicle(tri)
+    w.feed(encode_packet(400, 0, [1000, 1000, 0, 1000, 0, 0, 1400]))
+    assert v.u[3] == pytest.approx(w.u[3])  # reversed on 8: 1600 there is 1400 on 7
