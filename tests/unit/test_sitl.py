@@ -318,7 +318,8 @@ def test_the_map_example_of_docs_sitl_md_loads(tmp_path, tri):
     from pathlib import Path
 
     doc = (Path(__file__).resolve().parents[2] / "docs" / "sitl.md").read_text()
-    text = doc.split("```toml\n# tri-map.toml", 1)[1].split("```", 1)[0]
+    text = doc.split("```toml\n", 1)[1].split("```", 1)[0]
+    assert text.startswith("# tri-map.toml")
     m = load_map(_write(tmp_path, text), tri)
     tail = m.outputs[3]
     assert (tail.channel, tail.actuator, tail.reversed) == (8, "servo tail", True)
