@@ -6,6 +6,7 @@ is a reference or a battery), never by parsing names here."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -378,3 +379,24 @@ def plot_study(rows: list[dict], out_dir: str | Path, *, grid=()) -> list[Path]:
         plt.close(fig)
         paths.append(p)
     return paths
+
+
+def plot_log_comparison(t_s, predicted, measured, use, path: str | Path, *, title: str,
+                        labels: Sequence[str], fitted=None) -> Path:
+    """The equation-error overlay of a log comparison (``copterlab log compare``): per
+    channel (rows: specific force x, y, z, angular acceleration x, y, z) the logged IMU
+    and the model's prediction at the used samples (``fitted``: a second prediction, the
+    identified model's); saved as PNG."""
+    plt = _pyplot()
+    t = np.asarray(t_s)
+    m = np.asarray(use, dtype=bool)
+    fig, axes = _time_figure(plt, len(labels), title, height=1.7)
+    for c, ax in enumerate(axes):
+        ax.plot(t[m], np.asarray(measured)[m, c], ".", ms=3, color="0.3", label="log (IMU)")
+        ax.plot(t[m], np.asarray(predicted)[m, c], ".", ms=3, color="tab:blue", label="model")
+        if fitted is not None:
+            ax.plot(t[m], np.asarray(fitted)[m, c], ".", ms=3, color="tab:orange",
+                    label="identified model")
+        ax.set_ylabel(labels[c], fontsize=8)
+    axes[0].legend(loc="upper right", fontsize=7, ncol=3)
+    return _save(plt, fig, Path(path))

@@ -487,3 +487,39 @@ def write_report(run_dir: str | Path, *, figures: Sequence[str | Path] | None = 
                     "draw them with <code>copterlab replay RUN_DIR</code></p>")
 
     return write_document(run_dir / REPORT_NAME, title, body, _CSS)
+
+
+def write_log_page(path: str | Path, *, title: str, info: dict, stats: dict,
+                   figure: str | Path | None, stats_after: dict | None = None,
+                   estimates: list[dict] | None = None, notes: Sequence[str] = ()) -> Path:
+    """A self-contained page of a log comparison or identification (``copterlab log
+    compare``, ``copterlab identify``): the log's summary, the residual statistics per
+    axis (before and after a fit), the estimates, and the overlay figure."""
+    def row(name: str, s: dict, s2: dict | None) -> str:
+        cells = [name, s.get("unit", ""), _fmt(s.get("n")), _fmt(s.get("mean")),
+                 _fmt(s.get("std")), _fmt(s.get("rms")), _fmt(s.get("measured_rms"))]
+        if s2 is not None:
+            cells += [_fmt(s2.get("rms"))]
+        return "<tr>" + "".join(f"<td>{_e(c)}</td>" for c in cells) + "</tr>"
+
+    head = ["axis", "unit", "samples", "mean", "std", "rms", "logged rms"]
+    if stats_after is not None:
+        head.append("rms after fit")
+    body = [f"<h1>{_e(title)}</h1>", _kv_table(info, "log-info"),
+            "<h2>Equation error (model − log)</h2>",
+            '<table id="residuals"><tr>' + "".join(f"<th>{_e(h)}</th>" for h in head)
+            + "</tr>" + "".join(row(k, v, (stats_after or {}).get(k) if stats_after
+                                    is not None else None) for k, v in stats.items())
+            + "</table>"]
+    if estimates:
+        cols = list(estimates[0])
+        body += ["<h2>Estimates</h2>", '<table id="estimates"><tr>'
+                 + "".join(f"<th>{_e(c)}</th>" for c in cols) + "</tr>"
+                 + "".join("<tr>" + "".join(f"<td>{_e(_fmt(e[c]))}</td>" for c in cols)
+                           + "</tr>" for e in estimates) + "</table>"]
+    if notes:
+        body += ['<div class="note">'] + [f"<p>{_e(n)}</p>" for n in notes] + ["</div>"]
+    if figure is not None:
+        body.append(figure_html(Path(figure), "logged IMU (grey) and the model (blue; "
+                                "orange: the identified model) at the compared samples"))
+    return write_document(Path(path), title, body, _CSS)

@@ -24,6 +24,7 @@ from copterlab.airframe.model import (
     Servo,
 )
 from copterlab.airframe.validate import check_inertia, validate_airframe
+from copterlab.airframe.writer import airframe_to_toml
 
 __all__ = [
     "PRESETS_DIR",
@@ -41,6 +42,7 @@ __all__ = [
     "Servo",
     "airframe_from_dict",
     "airframe_to_dict",
+    "airframe_to_toml",
     "check_inertia",
     "component_inertia",
     "inertia_about",

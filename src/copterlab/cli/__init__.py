@@ -25,6 +25,7 @@ from copterlab.cli import (
     doctor,
     export,
     flights,
+    logs,
     papers,
     params,
     studies,
@@ -46,6 +47,7 @@ app.add_typer(params.app)  # params export, params import, params table
 app.add_typer(budgets.app)  # budget, compare, endurance
 app.add_typer(studies.app)  # montecarlo, sweep
 app.add_typer(export.app)  # export ulog
+app.add_typer(logs.app)  # log show, log compare, identify
 app.add_typer(papers.app)  # paper list, paper all, paper ID
 app.add_typer(doctor.app)  # doctor
 app.add_typer(bench.app)  # bench
