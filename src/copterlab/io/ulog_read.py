@@ -224,9 +224,10 @@ def _model_params(params: dict) -> dict:
 
 def log_info(path: str | Path) -> dict:
     """A summary of the ULog at ``path``: ``file``, ``vehicle_type``, ``mav_type``,
-    ``is_vtol``, ``sys_autostart``, ``hardware``, ``software``, ``duration_s`` (the span
-    of the logged data), ``header_duration_s`` (pyulog's, from the last timestamp in the
-    file), ``truncated``, ``topics`` (name → instances, samples, mean rate), ``phases``
+    ``is_vtol``, ``sys_autostart``, ``hardware``, ``software``, ``px4_release``,
+    ``duration_s`` (from the log's start to its last data record), ``header_duration_s``
+    (pyulog's, from the last timestamp in the file), ``imu_span_s`` (what the IMU covers),
+    ``truncated``, ``topics`` (name → instances, samples, mean rate), ``phases``
     (disarmed / on the ground / airborne, from vehicle_status, vehicle_land_detected and
     vtol_vehicle_status), ``airborne_s``, ``parameters`` (the model's: MAV_TYPE,
     SYS_AUTOSTART, MPC_THR_HOVER, thrust model, PWM range, CA_ROTOR geometry, battery),
@@ -248,7 +249,17 @@ def log_info(path: str | Path) -> dict:
                 span_rates.append((t.size - 1) / (t[-1] - t[0]))
         topics[name] = {"instances": len(ds), "samples": n,
                         "rate_hz": round(float(np.mean(span_rates)), 2) if span_rates else None}
+    header_dur = (u.last_timestamp - u.start_timestamp) / 1e6
     duration = float(t_last) if np.isfinite(t_last) else 0.0
+    imu = topics.get("sensor_combined") or topics.get("vehicle_angular_velocity")
+    imu_span = None
+    for name in ("sensor_combined", "vehicle_angular_velocity"):
+        d = log.get(name)
+        if d is not None:
+            t = log.time(d)
+            t = t[_valid_times(t)]
+            imu_span = float(t[-1] - t[0]) if t.size > 1 else 0.0
+            break
     params = log.params
     mav = int(params["MAV_TYPE"]) if "MAV_TYPE" in params else None
     is_vtol = (mav is not None and 19 <= mav <= 25) or "vtol_vehicle_status" in topics
@@ -257,10 +268,11 @@ def log_info(path: str | Path) -> dict:
     if log.truncated:
         warnings.append("the file is truncated (its last message is cut off): read up to "
                         f"{duration:.2f} s")
-    header_dur = (u.last_timestamp - u.start_timestamp) / 1e6
-    if header_dur > 1.5 * max(duration, 1.0):
-        warnings.append(f"the last timestamp in the file is at {header_dur:.1f} s but the "
-                        f"logged data ends at {duration:.2f} s")
+    if imu is None:
+        warnings.append("no IMU topic (sensor_combined, vehicle_angular_velocity)")
+    elif imu_span is not None and duration > 1.5 * max(imu_span, 1.0):
+        warnings.append(f"the last timestamp in the file is at {duration:.1f} s but the "
+                        f"IMU data span only {imu_span:.2f} s")
     airborne = sum(p["end_s"] - p["start_s"] for p in phases
                    if p["phase"].startswith("airborne"))
     if phases and all(p["phase"] == "disarmed" for p in phases):
@@ -274,6 +286,7 @@ def log_info(path: str | Path) -> dict:
         "hardware": info.get("ver_hw", ""), "software": info.get("ver_sw", ""),
         "px4_release": _release(info.get("ver_sw_release")),
         "duration_s": round(duration, 3), "header_duration_s": round(header_dur, 3),
+        "imu_span_s": None if imu_span is None else round(imu_span, 3),
         "truncated": log.truncated, "topics": topics, "phases": phases,
         "airborne_s": round(airborne, 3), "parameters": _model_params(params),
         "warnings": warnings,
@@ -410,11 +423,12 @@ def _off_the_ground(t: np.ndarray, air: np.ndarray, height: np.ndarray) -> np.nd
     for a, b in zip(edges[::2], edges[1::2], strict=True):
         pre = (t >= t[a] - 3.0) & (t < t[a]) & ~air & np.isfinite(height)
         post = (t > t[b - 1]) & (t <= t[b - 1] + 3.0) & ~air & np.isfinite(height)
-        h_pre = np.median(height[pre]) if pre.any() else height[a]
-        h_post = np.median(height[post]) if post.any() else height[b - 1]
+        # no ground logged on a side (the log starts or ends in the air): no test there
+        h_pre = np.median(height[pre]) if pre.any() else -np.inf
+        h_post = np.median(height[post]) if post.any() else -np.inf
         seg = np.arange(a, b)
-        h = height[seg]
-        top = int(np.nanargmax(h)) if np.isfinite(h).any() else 0
+        h = np.where(np.isfinite(height[seg]), height[seg], -np.inf)
+        top = int(np.argmax(h))
         ref = np.where(np.arange(seg.size) <= top, h_pre, h_post)
         out[seg] = h > ref + LIFTOFF_HEIGHT_M
     return out
