@@ -481,7 +481,8 @@ def residual_stats(pred: Prediction) -> dict[str, dict[str, float]]:
 
 def _require_samples(flight: FlightData, minimum: int = 20) -> None:
     if flight.n_used < minimum:
-        why = "; ".join(flight.notes) if flight.notes else "no airborne samples"
+        reasons = [n for n in flight.notes if not n.startswith(("grid:", "angular acc"))]
+        why = "; ".join(reasons) if reasons else "too few airborne samples logged"
         raise InputError(f"{flight.source}: only {flight.n_used} samples to compare "
                          f"(at least {minimum} airborne multirotor samples needed): {why}")
 

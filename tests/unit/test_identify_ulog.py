@@ -258,3 +258,49 @@ def test_bad_fit_keys():
         identify(fl, af, fit=["aero_body_drag_z"])
     with pytest.raises(InputError, match="rotors"):
         compare(dataclasses.replace(fl, motor_cmd=np.full((50, 6), 0.5)), af)
+
+
+# ---------------------------------------------------------------------------
+# the commands
+# ---------------------------------------------------------------------------
+def test_cli_log_show_json_and_identify(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from copterlab.cli import app
+
+    runner = CliRunner()
+    r = runner.invoke(app, ["log", "show", str(EVENTS), "--json"])
+    assert r.exit_code == 0
+    info = json.loads(r.stdout)
+    assert {"vehicle_type", "duration_s", "topics", "phases"} <= set(info)
+    out = tmp_path / "fitted.toml"
+    r = runner.invoke(app, ["identify", str(EVENTS), "--airframe", "jmavsim-iris", "--out",
+                            str(out), "--report", str(tmp_path / "id.html"), "--json"])
+    assert r.exit_code == 0, r.output
+    res = json.loads(r.stdout)
+    assert abs(res["estimates"][0]["value"] / JMAVSIM_K - 1.0) < 0.05
+    assert load_airframe(str(out)).name == "fitted"
+    assert (tmp_path / "id.html").read_text().count("<figure") == 1
+    # an existing --out is not replaced without --force, and nothing is written
+    r = runner.invoke(app, ["identify", str(EVENTS), "--airframe", "jmavsim-iris", "--out",
+                            str(out)])
+    assert r.exit_code == 2 and "already exists" in r.output
+
+
+@pytest.mark.parametrize("args, words", [
+    (["log", "show", "nope.ulg"], "no such file"),
+    (["log", "compare", str(VTOL), "--airframe", "jmavsim-iris"], "samples to compare"),
+    (["identify", str(EVENTS), "--airframe", "jmavsim-iris", "--fit", "mass"], "unknown key"),
+])
+def test_cli_bad_input_is_one_line_exit_2(args, words):
+    from typer.testing import CliRunner
+
+    from copterlab.cli import app
+
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 2
+    lines = [ln for ln in r.output.splitlines() if ln.startswith("copterlab: ") and
+             "note:" not in ln and "warning:" not in ln]
+    assert len(lines) == 1 and words in lines[0] and "Traceback" not in r.output
