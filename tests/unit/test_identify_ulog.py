@@ -3,7 +3,7 @@
 The independent check is PX4's jMAVSim SITL log (tests/data/ulog/sample_px4_events.ulg,
 SYS_AUTOSTART 10017): its simulated vehicle's rotor thrust at full command is published
 (4.0 N, PX4/jMAVSim Simulator.java; k = 4.0e-6 N/(rad/s)² at our Ω_max of 1000 rad/s,
-airframe preset jmavsim-iris), and PX4's own hover-thrust estimator ran in the same flight.
+examples/airframes/jmavsim-iris.toml), and PX4's own hover-thrust estimator ran in the same flight.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ DATA = Path(__file__).resolve().parents[1] / "data" / "ulog"
 EVENTS = DATA / "sample_px4_events.ulg"
 VTOL = DATA / "sample_log_small.ulg"
 JMAVSIM_K = 4.0 / 1000.0 ** 2  # full thrust 4.0 N at Ω_max = 1000 rad/s
+JMAVSIM = str(Path(__file__).resolve().parents[2] / "examples" / "airframes" / "jmavsim-iris.toml")
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +71,7 @@ def test_thrust_coefficient_matches_jmavsim_within_5_percent(events_flight):
     # is left is jMAVSim's 5 ms lag on the thrust (ours on the speed) and its random
     # gusts on the drag, each well under 1 % of the hover thrust. 5 % leaves room for
     # them and the fit's own scatter (its standard error here is ~0.3 %).
-    r = identify(events_flight, load_airframe("jmavsim-iris"), fit=["thrust_coeff"])
+    r = identify(events_flight, load_airframe(JMAVSIM), fit=["thrust_coeff"])
     e = r.estimate("thrust_coeff")
     assert e.identifiable
     assert abs(e.value / JMAVSIM_K - 1.0) < 0.05
@@ -83,7 +84,7 @@ def test_thrust_coefficient_matches_jmavsim_within_5_percent(events_flight):
 
 
 def test_started_from_a_wrong_thrust_the_fit_finds_jmavsim(events_flight):
-    af = load_airframe("jmavsim-iris")
+    af = load_airframe(JMAVSIM)
     wrong = dataclasses.replace(af, rotors=tuple(dataclasses.replace(r, thrust_coeff=6e-6)
                                                  for r in af.rotors))
     before = compare(events_flight, wrong).stats["f_z"]["rms"]
@@ -96,7 +97,7 @@ def test_started_from_a_wrong_thrust_the_fit_finds_jmavsim(events_flight):
 def test_moments_from_10_hz_commands_are_reported_unidentifiable(events_flight):
     # actuator_motors is logged at 10 Hz against a 250 Hz rate loop: the snapshots do not
     # predict the angular acceleration, and the fit must say so instead of inventing one
-    r = identify(events_flight, load_airframe("jmavsim-iris"),
+    r = identify(events_flight, load_airframe(JMAVSIM),
                  fit=["inertia_xx", "inertia_yy"])
     assert not any(e.identifiable for e in r.estimates)
     assert any("not identifiable" in n for n in r.notes)
@@ -105,7 +106,7 @@ def test_moments_from_10_hz_commands_are_reported_unidentifiable(events_flight):
 def test_identified_airframe_reads_back(tmp_path, events_flight):
     from copterlab.airframe import airframe_to_toml
 
-    af = load_airframe("jmavsim-iris")
+    af = load_airframe(JMAVSIM)
     r = identify(events_flight, af, fit=["thrust_coeff"])
     new = identified_airframe(af, r, name="fitted")
     path = tmp_path / "fitted.toml"
@@ -119,7 +120,7 @@ def test_identified_airframe_reads_back(tmp_path, events_flight):
 # a known answer: data made by the model itself, then fitted from wrong values
 # ---------------------------------------------------------------------------
 def test_fit_recovers_known_parameters_with_honest_standard_errors():
-    af = load_airframe("jmavsim-iris")
+    af = load_airframe(JMAVSIM)
     rng = np.random.default_rng(7)
     n = 400
     t = np.arange(n) * 0.01
@@ -194,7 +195,7 @@ ALL = ("actuator_motors", "sensor_combined", "vehicle_attitude", "vehicle_local_
 def test_a_whole_synthetic_log_compares(tmp_path):
     fl = flight_data(_synthetic(tmp_path / "ok.ulg", topics=ALL), n_motors=4)
     assert fl.n_used > 50
-    c = compare(fl, load_airframe("jmavsim-iris"))
+    c = compare(fl, load_airframe(JMAVSIM))
     # 0.5 of 4.0 N on each of four rotors lifts 8 N / 0.8 kg
     assert c.stats["f_z"]["mean"] == pytest.approx(-10.0 + 9.8, abs=1e-3)
 
@@ -215,7 +216,7 @@ def test_vtol_in_forward_flight_is_left_out_and_named(tmp_path):
     fl = flight_data(path, n_motors=4)
     assert fl.n_used == 0 and any("fixed-wing" in n for n in fl.notes)
     with pytest.raises(InputError, match="fixed-wing"):
-        compare(fl, load_airframe("jmavsim-iris"))
+        compare(fl, load_airframe(JMAVSIM))
     assert any(p["phase"].startswith("airborne, fixed-wing")
                for p in log_info(path)["phases"])
 
@@ -240,11 +241,11 @@ def test_truncated_logs(tmp_path):
 def test_a_never_armed_or_thin_log_cannot_be_compared():
     fl = flight_data(VTOL, n_motors=4)
     with pytest.raises(InputError, match="samples to compare"):
-        compare(fl, load_airframe("jmavsim-iris"))
+        compare(fl, load_airframe(JMAVSIM))
 
 
 def test_bad_fit_keys():
-    af = load_airframe("jmavsim-iris")
+    af = load_airframe(JMAVSIM)
     fl = FlightData(t_s=np.arange(50.0), quat_wb=np.tile([1.0, 0, 0, 0], (50, 1)),
                     omega_b=np.zeros((50, 3)), vel_w=np.zeros((50, 3)),
                     accel_b=np.zeros((50, 3)), alpha_b=np.zeros((50, 3)),
@@ -276,7 +277,7 @@ def test_cli_log_show_json_and_identify(tmp_path):
     info = json.loads(r.stdout)
     assert {"vehicle_type", "duration_s", "topics", "phases"} <= set(info)
     out = tmp_path / "fitted.toml"
-    r = runner.invoke(app, ["identify", str(EVENTS), "--airframe", "jmavsim-iris", "--out",
+    r = runner.invoke(app, ["identify", str(EVENTS), "--airframe", JMAVSIM, "--out",
                             str(out), "--report", str(tmp_path / "id.html"), "--json"])
     assert r.exit_code == 0, r.output
     res = json.loads(r.stdout)
@@ -284,15 +285,15 @@ def test_cli_log_show_json_and_identify(tmp_path):
     assert load_airframe(str(out)).name == "fitted"
     assert (tmp_path / "id.html").read_text().count("<figure") == 1
     # an existing --out is not replaced without --force, and nothing is written
-    r = runner.invoke(app, ["identify", str(EVENTS), "--airframe", "jmavsim-iris", "--out",
+    r = runner.invoke(app, ["identify", str(EVENTS), "--airframe", JMAVSIM, "--out",
                             str(out)])
     assert r.exit_code == 2 and "already exists" in r.output
 
 
 @pytest.mark.parametrize("args, words", [
     (["log", "show", "nope.ulg"], "no such file"),
-    (["log", "compare", str(VTOL), "--airframe", "jmavsim-iris"], "samples to compare"),
-    (["identify", str(EVENTS), "--airframe", "jmavsim-iris", "--fit", "mass"], "unknown key"),
+    (["log", "compare", str(VTOL), "--airframe", JMAVSIM], "samples to compare"),
+    (["identify", str(EVENTS), "--airframe", JMAVSIM, "--fit", "mass"], "unknown key"),
 ])
 def test_cli_bad_input_is_one_line_exit_2(args, words):
     from typer.testing import CliRunner
