@@ -564,6 +564,21 @@ def _channels(keys: Sequence[str]) -> list[int]:
     return ([0, 1, 2] if force else []) + ([3, 4, 5] if moment else [])
 
 
+MIN_EXPLAINED = 0.2  # an estimate counts only where the fit explains this much variance
+_KEY_AXES = {"inertia_xx": ("alpha_x",), "inertia_yy": ("alpha_y",),
+             "inertia_zz": ("alpha_z",), "torque_coeff": ("alpha_z",),
+             "time_constant": CHANNELS}
+
+
+def _explained(key: str, stats: dict) -> float:
+    """The largest share of measured variance the fitted model explains on the axes
+    ``key`` acts on (a parameter no axis responds to is not seen by the log)."""
+    axes = _KEY_AXES.get(key, CHANNELS[:3])
+    vals = [stats[a].get("explained") for a in axes]
+    vals = [v for v in vals if v is not None]
+    return max(vals) if vals else 0.0
+
+
 def _weights(pred: Prediction) -> np.ndarray:
     """1/σ per channel from a robust spread of the residual (MAD), so each channel counts
     by its own noise."""
@@ -641,19 +656,26 @@ def identify(flight: FlightData, airframe: Airframe, *, fit: Sequence[str] = DEF
     at_bound = [bool(np.isclose(v, a, rtol=1e-6, atol=0) or np.isclose(v, b, rtol=1e-6,
                                                                            atol=0))
                 for v, a, b in zip(sol.x, lo, hi, strict=True)]
+    after_stats = residual_stats(after)
+    explains = [_explained(k, after_stats) >= MIN_EXPLAINED for k in keys]
     ests = [Estimate(key=k, initial=float(v0), value=float(v), std_error=float(s),
-                     identifiable=bool(math.isfinite(s) and s < 0.5 * abs(v) and not ab))
-            for k, v0, v, s, ab in zip(keys, theta0, sol.x, se, at_bound, strict=True)]
+                     identifiable=bool(math.isfinite(s) and s < 0.5 * abs(v) and not ab
+                                       and ex))
+            for k, v0, v, s, ab, ex in zip(keys, theta0, sol.x, se, at_bound, explains,
+                                           strict=True)]
     notes = [f"mass fixed at {airframe.mass.mass_kg:g} kg (the airframe's): a log measures "
              "accelerations, so thrust and mass enter only as their ratio, and every force "
              "estimate scales with the mass assumed"]
     notes += [f"{e.key}: not identifiable from this log ("
               + ("the fit ran to the bound of its range" if ab else
-                 f"standard error {e.std_error:.3g} against the estimate {e.value:.3g}") + ")"
+                 f"standard error {e.std_error:.3g} against the estimate {e.value:.3g}"
+                 if e.std_error >= 0.5 * abs(e.value) else
+                 f"the fitted model explains under {MIN_EXPLAINED:.0%} of the variance of "
+                 "the axes it acts on") + ")"
               for e, ab in zip(ests, at_bound, strict=True) if not e.identifiable]
     hover = (hover_throttle_of(P, airframe, f) if not airframe.has_propulsion else math.nan)
     return Identification(estimates=ests, before=residual_stats(before),
-                          after=residual_stats(after), prediction_before=before,
+                          after=after_stats, prediction_before=before,
                           prediction_after=after, P=P, thrust_curve=f, hover_throttle=hover,
                           correlation=corr, se_inflation=infl, n_samples=int(use.sum()),
                           mass_kg=airframe.mass.mass_kg, notes=tuple(notes))
