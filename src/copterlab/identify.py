@@ -89,6 +89,8 @@ FIT_KEYS: dict[str, str] = {
     "drag_quadratic_z": "[drag] quadratic, z (N·s²/m²)",
     "aero_body_drag_xy": "[aero] body drag ½ρC_D A, x and y (N·s²/m²; aero model on)",
     "aero_body_drag_z": "[aero] body drag ½ρC_D A, z (N·s²/m²; aero model on)",
+    "delay": "the delay from a logged command to its effect (s: transport, ESC, the IMU's "
+             "filters); reported, not written to the airframe",
 }
 
 DEFAULT_FIT = ("thrust_coeff",)
@@ -310,11 +312,16 @@ class _Model:
                    X=_state_matrix(af, flight), V=V,
                    starts=_window_starts(flight.t_s, flight.use, window_s), flight=flight)
 
-    def predict(self, P: np.ndarray | None = None, thrust_curve: float | None = None
-                ) -> Prediction:
+    def predict(self, P: np.ndarray | None = None, thrust_curve: float | None = None,
+                delay_s: float = 0.0) -> Prediction:
         P = self.P if P is None else P
         f = self.thrust_curve if thrust_curve is None else thrust_curve
-        U = model_inputs(self.af, self.flight.motor_cmd, f)
+        cmd = self.flight.motor_cmd
+        if delay_s:
+            t = self.flight.t_s
+            cmd = np.column_stack([np.interp(t - delay_s, t, cmd[:, i])
+                                   for i in range(cmd.shape[1])])
+        U = model_inputs(self.af, cmd, f)
         xdot, speeds = _replay(self.flight.t_s, self.X, U, self.V, self.starts, P, self.h_max)
         fl = self.flight
         pred = np.full((fl.t_s.size, 6), np.nan)
@@ -373,6 +380,8 @@ def _key_value(key: str, m: _Model) -> float:
         return m.thrust_curve
     if key == "hover_throttle":
         return hover_throttle_of(P, m.af, m.thrust_curve)
+    if key == "delay":
+        return 0.0
     axis = {"x": 0, "y": 1, "z": 2}
     if key.startswith("inertia_"):
         i = axis[key[-1]]
@@ -409,12 +418,17 @@ def _check_keys(keys: Sequence[str], af: Airframe) -> None:
                              "from blade elements, not from k and b")
 
 
-def _patched(m: _Model, keys: Sequence[str], theta: np.ndarray) -> tuple[np.ndarray, float]:
+def _patched(m: _Model, keys: Sequence[str], theta: np.ndarray
+             ) -> tuple[np.ndarray, float, float]:
+    """(P, thrust curve f, command delay) with the fit keys set to ``theta``."""
     P = m.P.copy()
     f = m.thrust_curve
+    delay = 0.0
     for key, v in zip(keys, theta, strict=True):
         if key == "thrust_curve":
             f = float(v)
+        elif key == "delay":
+            delay = float(v)
     for key, v in zip(keys, theta, strict=True):
         if key == "thrust_coeff":
             P[_rotor_slots(P, R_K)] = v
@@ -441,7 +455,7 @@ def _patched(m: _Model, keys: Sequence[str], theta: np.ndarray) -> tuple[np.ndar
         rel = f * h * h + (1.0 - f) * h
         k = P[_rotor_slots(P, R_K)]
         P[_rotor_slots(P, R_K)] = k * (P[P_MASS] * P[P_GRAVITY] / (rel * _hover_rel(P, m.af)))
-    return P, f
+    return P, f, delay
 
 
 def _bounds(key: str, v0: float) -> tuple[float, float]:
@@ -449,6 +463,8 @@ def _bounds(key: str, v0: float) -> tuple[float, float]:
         return 0.0, 1.0
     if key == "hover_throttle":
         return 1e-3, 1.0
+    if key == "delay":
+        return 0.0, MAX_DELAY_S
     if key.startswith(("drag_", "aero_")):
         return 0.0, max(10.0 * v0, 1.0)
     return v0 * 1e-2, v0 * 1e2
@@ -551,7 +567,8 @@ class Identification:
         raise KeyError(key)
 
 
-FORCE_KEYS = ("thrust_coeff", "hover_throttle", "thrust_curve")
+FORCE_KEYS = ("thrust_coeff", "hover_throttle", "thrust_curve", "delay")
+MAX_DELAY_S = 0.3
 
 
 def _channels(keys: Sequence[str]) -> list[int]:
@@ -620,6 +637,7 @@ def identify(flight: FlightData, airframe: Airframe, *, fit: Sequence[str] = DEF
         bad = [k for k, v in zip(keys, theta0, strict=True) if not math.isfinite(v)]
         raise InputError(f"--fit {bad[0]}: the airframe gives no finite starting value")
     lo, hi = zip(*(_bounds(k, v) for k, v in zip(keys, theta0, strict=True)), strict=True)
+    initial = theta0.copy()
     theta0 = np.clip(theta0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
     before = m.predict()
     use = before.use
@@ -627,20 +645,20 @@ def identify(flight: FlightData, airframe: Airframe, *, fit: Sequence[str] = DEF
     chans = _channels(keys)
 
     def residuals(theta: np.ndarray, w: np.ndarray) -> np.ndarray:
-        P, f = _patched(m, keys, theta)
-        pr = m.predict(P, f)
+        P, f, d = _patched(m, keys, theta)
+        pr = m.predict(P, f, d)
         r = (pr.residual[use][:, chans] * w[chans]).ravel()
         return np.where(np.isfinite(r), r, 1e3)
 
     w = _weights(before)
     sol = least_squares(residuals, theta0, args=(w,), bounds=(lo, hi), x_scale="jac",
                         method="trf")
-    P1, f1 = _patched(m, keys, sol.x)
-    w = _weights(m.predict(P1, f1))
+    P1, f1, d1 = _patched(m, keys, sol.x)
+    w = _weights(m.predict(P1, f1, d1))
     sol = least_squares(residuals, sol.x, args=(w,), bounds=(lo, hi), x_scale="jac",
                         method="trf")
-    P, f = _patched(m, keys, sol.x)
-    after = m.predict(P, f)
+    P, f, delay = _patched(m, keys, sol.x)
+    after = m.predict(P, f, delay)
     r = sol.fun.reshape(-1, len(chans))
     dof = max(r.size - len(keys), 1)
     s2 = float(sol.fun @ sol.fun) / dof
@@ -661,7 +679,7 @@ def identify(flight: FlightData, airframe: Airframe, *, fit: Sequence[str] = DEF
     ests = [Estimate(key=k, initial=float(v0), value=float(v), std_error=float(s),
                      identifiable=bool(math.isfinite(s) and s < 0.5 * abs(v) and not ab
                                        and ex))
-            for k, v0, v, s, ab, ex in zip(keys, theta0, sol.x, se, at_bound, explains,
+            for k, v0, v, s, ab, ex in zip(keys, initial, sol.x, se, at_bound, explains,
                                            strict=True)]
     notes = [f"mass fixed at {airframe.mass.mass_kg:g} kg (the airframe's): a log measures "
              "accelerations, so thrust and mass enter only as their ratio, and every force "

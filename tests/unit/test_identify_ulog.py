@@ -305,3 +305,13 @@ def test_cli_bad_input_is_one_line_exit_2(args, words):
     lines = [ln for ln in r.output.splitlines() if ln.startswith("copterlab: ") and
              "note:" not in ln and "warning:" not in ln]
     assert len(lines) == 1 and words in lines[0] and "Traceback" not in r.output
+
+
+def test_a_command_delay_is_identified_and_explains_the_transients(events_flight):
+    # the f_z residual of the thrust-only fit is in the climbs and stops, where the model
+    # leads the log: a delay between the logged command and its effect
+    r = identify(events_flight, load_airframe(JMAVSIM), fit=["thrust_coeff", "delay"])
+    d = r.estimate("delay")
+    assert d.identifiable and 0.0 < d.value < 0.1
+    assert abs(r.estimate("thrust_coeff").value / JMAVSIM_K - 1.0) < 0.05
+    assert r.after["f_z"]["rms"] < 0.5 * r.before["f_z"]["rms"]
