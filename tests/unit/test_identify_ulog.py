@@ -315,3 +315,11 @@ def test_a_command_delay_is_identified_and_explains_the_transients(events_flight
     assert d.identifiable and 0.0 < d.value < 0.1
     assert abs(r.estimate("thrust_coeff").value / JMAVSIM_K - 1.0) < 0.05
     assert r.after["f_z"]["rms"] < 0.5 * r.before["f_z"]["rms"]
+
+
+def test_without_pyulog_one_line_says_how_to_install(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pyulog", None)  # import pyulog now fails
+    with pytest.raises(InputError, match=r"needs pyulog: pip install 'copterlab\[ulog\]'"):
+        log_info(EVENTS)

@@ -92,7 +92,7 @@ def identify_cmd(
     airframe: AirframeOpt,
     fit: Annotated[list[str] | None, typer.Option(
         "--fit", help="A parameter to fit (repeat; default thrust_coeff): thrust_coeff, "
-                      "hover_throttle, thrust_curve, torque_coeff, time_constant, "
+                      "hover_throttle, thrust_curve, delay, torque_coeff, time_constant, "
                       "inertia_xx/yy/zz, drag_linear_xy/z, drag_quadratic_xy/z, "
                       "aero_body_drag_xy/z.")] = None,
     out: Annotated[Path | None, typer.Option(help="Write the identified airframe here.")]
