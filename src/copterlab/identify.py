@@ -714,9 +714,10 @@ def identified_airframe(airframe: Airframe, result: Identification, *,
         prop = airframe.propulsion
         k0 = airframe.rotors[0].thrust_coeff
         b0 = airframe.rotors[0].torque_coeff
-        pp = dataclasses.replace(prop.propeller,
-                                 thrust_coeff_ct=prop.propeller.thrust_coeff_ct * k[0] / k0,
-                                 power_coeff_cp=prop.propeller.power_coeff_cp * b[0] / b0)
+        pp = dataclasses.replace(
+            prop.propeller,
+            thrust_coeff_ct=float(prop.propeller.thrust_coeff_ct * k[0] / k0),
+            power_coeff_cp=float(prop.propeller.power_coeff_cp * b[0] / b0))
         changes["propulsion"] = dataclasses.replace(prop, propeller=pp)
         changes["rotors"] = tuple(dataclasses.replace(r, thrust_coeff=float(k[i]),
                                                       torque_coeff=float(b[i]))

@@ -323,3 +323,40 @@ def test_without_pyulog_one_line_says_how_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "pyulog", None)  # import pyulog now fails
     with pytest.raises(InputError, match=r"needs pyulog: pip install 'copterlab\[ulog\]'"):
         log_info(EVENTS)
+
+
+def test_electric_airframe_replays_with_the_logged_voltage_and_recovers_ct(tmp_path):
+    from copterlab.airframe import airframe_from_dict, airframe_to_dict, airframe_to_toml
+    from copterlab.airframe.model import Aero
+
+    base = load_airframe("quad-x-f450")
+    af = dataclasses.replace(base, aero=Aero())  # k Ω² rotors: thrust_coeff is fittable
+    rng = np.random.default_rng(3)
+    n = 120
+    t = np.arange(n) * 0.02
+    cmd = np.clip(0.45 + 0.08 * np.sin(np.outer(t, [2.1, 2.9, 3.7, 4.3])), 0, 1)
+    volt = 11.6 - 0.3 * t / t[-1]
+    fl = FlightData(t_s=t, quat_wb=np.tile([1.0, 0, 0, 0], (n, 1)), omega_b=np.zeros((n, 3)),
+                    vel_w=np.zeros((n, 3)), accel_b=np.zeros((n, 3)),
+                    alpha_b=np.zeros((n, 3)), motor_cmd=cmd, voltage_v=volt,
+                    use=np.ones(n, bool), source="synthetic")
+    truth = compare(fl, af).prediction
+    assert np.all(np.isfinite(truth.rotor_speed))
+    # a lower bus voltage spins the same throttle slower
+    lower = compare(dataclasses.replace(fl, voltage_v=volt - 1.0), af).prediction
+    assert np.all(lower.rotor_speed < truth.rotor_speed)
+    noisy = truth.predicted + rng.standard_normal(truth.predicted.shape) * 0.03
+    fl = dataclasses.replace(fl, accel_b=noisy[:, :3], alpha_b=noisy[:, 3:])
+    d = airframe_to_dict(af)  # the loader derives k from C_T: a wrong C_T, k with it
+    d["propulsion"]["propeller"]["thrust_coeff_ct"] *= 1.2
+    wrong = airframe_from_dict(d)
+    assert wrong.rotors[0].thrust_coeff == pytest.approx(1.2 * af.rotors[0].thrust_coeff)
+    r = identify(fl, wrong, fit=["thrust_coeff"])
+    e = r.estimate("thrust_coeff")
+    assert abs(e.value - af.rotors[0].thrust_coeff) < 4.0 * e.std_error
+    new = identified_airframe(wrong, r, name="f450-fitted")
+    path = tmp_path / "f450-fitted.toml"
+    path.write_text(airframe_to_toml(new))
+    assert load_airframe(str(path)).rotors[0].thrust_coeff == pytest.approx(e.value, rel=1e-9)
+    with pytest.raises(InputError, match="voltage"):
+        compare(dataclasses.replace(fl, voltage_v=np.full(n, np.nan)), af)

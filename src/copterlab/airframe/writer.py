@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 from collections.abc import Sequence
 
 from copterlab.airframe.loader import airframe_to_dict
@@ -20,9 +21,10 @@ from copterlab.errors import InputError
 def _value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
+    if isinstance(v, numbers.Integral):
+        return str(int(v))
+    if isinstance(v, numbers.Real):  # numpy scalars too: written as Python floats
+        v = float(v)
         if not math.isfinite(v):
             raise InputError(f"airframe TOML: a non-finite number ({v!r}) cannot be written")
         return repr(v)

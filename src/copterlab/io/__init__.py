@@ -6,7 +6,8 @@
   ``summary.json`` (its one writer and reader).
 * :func:`save_result` — a :class:`~copterlab.sim.SimResult`'s log and summary.
 * :mod:`copterlab.io.ulog` — a PX4 ULog writer; :mod:`copterlab.io.ulog_export` a run's
-  log as PX4 topics (``log.ulg``).
+  log as PX4 topics (``log.ulg``); :mod:`copterlab.io.ulog_read` real PX4 flight logs
+  read with pyulog (the ``ulog`` extra) for :mod:`copterlab.identify`.
 
 ``sim`` (layer 8) computes results and never writes files; everything that reads or
 writes a run folder comes through here, so ``plots``, ``report`` and the commands
