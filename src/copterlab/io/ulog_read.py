@@ -26,6 +26,9 @@ the others are interpolated to it after smoothing over the grid step.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import math
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -79,22 +82,28 @@ class _Log:
     ulog: object
     t0: int  # µs
     truncated: bool
+    corrupt: bool = False  # pyulog found damaged messages and skipped them
+
+    def _datasets(self):
+        # a record format without a timestamp is a damaged definition: not a topic
+        return [d for d in self.ulog.data_list if "timestamp" in d.data]
 
     def topics(self) -> dict[str, list]:
         out: dict[str, list] = {}
-        for d in self.ulog.data_list:
+        for d in self._datasets():
             out.setdefault(d.name, []).append(d)
         for v in out.values():
             v.sort(key=lambda d: d.multi_id)
         return out
 
     def get(self, name: str, multi_id: int = 0):
-        for d in self.ulog.data_list:
+        for d in self._datasets():
             if d.name == name and d.multi_id == multi_id:
                 return d
         return None
 
     def time(self, d) -> np.ndarray:
+        """The records' times from the log's start, s."""
         ts = d.data["timestamp"].astype(np.int64)
         return (ts - self.t0) / 1e6
 
@@ -113,13 +122,18 @@ def open_log(path: str | Path) -> _Log:
     if len(head) < 16 or head[:7] != MAGIC:
         raise InputError(f"{p}: not a ULog file (no ULog header)")
     ULog = _pyulog()
+    said = io.StringIO()
     try:
-        u = ULog(str(p))
+        with contextlib.redirect_stdout(said):  # pyulog prints its warnings on stdout
+            u = ULog(str(p))
     except Exception as exc:  # pyulog raises its own and struct errors on broken files
-        raise InputError(f"{p}: cannot be read as ULog ({exc})") from None
-    if not u.data_list:
+        raise InputError(f"{p}: cannot be read as ULog ({' '.join(str(exc).split())})"
+                         ) from None
+    if not any("timestamp" in d.data for d in u.data_list):
         raise InputError(f"{p}: holds no logged data (truncated in its definitions?)")
-    return _Log(path=p, ulog=u, t0=int(u.start_timestamp), truncated=_truncated(p))
+    corrupt = bool(getattr(u, "file_corruption", False)) or "corrupt" in said.getvalue()
+    return _Log(path=p, ulog=u, t0=int(u.start_timestamp), truncated=_truncated(p),
+                corrupt=corrupt)
 
 
 def _segments(t: np.ndarray, values: np.ndarray) -> list[tuple[float, float, object]]:
@@ -138,9 +152,10 @@ def _segments(t: np.ndarray, values: np.ndarray) -> list[tuple[float, float, obj
 
 def _step_at(t_src: np.ndarray, v_src: np.ndarray, t: np.ndarray, before) -> np.ndarray:
     """The last value of a state topic at or before each time (``before`` earlier)."""
+    if t_src.size == 0:
+        return np.full(t.shape, before)
     i = np.searchsorted(t_src, t, side="right") - 1
-    out = np.where(i >= 0, v_src[np.clip(i, 0, None)], before)
-    return out
+    return np.where(i >= 0, v_src[np.clip(i, 0, None)], before)
 
 
 def _valid_times(t: np.ndarray) -> np.ndarray:
@@ -153,6 +168,8 @@ def _state_series(log: _Log, topic: str, field: str):
         return None
     t = log.time(d)
     ok = _valid_times(t)
+    if not ok.any():
+        return None
     return t[ok], d.data[field][ok]
 
 
@@ -261,13 +278,16 @@ def log_info(path: str | Path) -> dict:
             imu_span = float(t[-1] - t[0]) if t.size > 1 else 0.0
             break
     params = log.params
-    mav = int(params["MAV_TYPE"]) if "MAV_TYPE" in params else None
+    mav = _int_param(params, "MAV_TYPE")
     is_vtol = (mav is not None and 19 <= mav <= 25) or "vtol_vehicle_status" in topics
     phases = _phases(log, duration)
     warnings = []
     if log.truncated:
         warnings.append("the file is truncated (its last message is cut off): read up to "
                         f"{duration:.2f} s")
+    if log.corrupt:
+        warnings.append("damaged messages in the file were skipped (pyulog found "
+                        "corruption)")
     if imu is None:
         warnings.append("no IMU topic (sensor_combined, vehicle_angular_velocity)")
     elif imu_span is not None and duration > 1.5 * max(imu_span, 1.0):
@@ -282,7 +302,7 @@ def log_info(path: str | Path) -> dict:
         "file": str(log.path),
         "vehicle_type": MAV_TYPES.get(mav, f"MAV_TYPE {mav}") if mav is not None else "unknown",
         "mav_type": mav, "is_vtol": bool(is_vtol),
-        "sys_autostart": int(params["SYS_AUTOSTART"]) if "SYS_AUTOSTART" in params else None,
+        "sys_autostart": _int_param(params, "SYS_AUTOSTART"),
         "hardware": info.get("ver_hw", ""), "software": info.get("ver_sw", ""),
         "px4_release": _release(info.get("ver_sw_release")),
         "duration_s": round(duration, 3), "header_duration_s": round(header_dur, 3),
@@ -293,11 +313,19 @@ def log_info(path: str | Path) -> dict:
     }
 
 
+def _int_param(params: dict, key: str) -> int | None:
+    v = params.get(key)
+    if isinstance(v, int | float) and math.isfinite(v) and float(v).is_integer():
+        return int(v)
+    return None
+
+
 def _release(v) -> str | None:
     """PX4's ver_sw_release (0xAABBCCTT) as 'vA.B.C' (with the type byte's name)."""
-    if v is None:
+    try:
+        v = int(v)
+    except (TypeError, ValueError):
         return None
-    v = int(v)
     kind = {0: " dev", 64: " alpha", 128: " beta", 192: " rc", 255: ""}.get(v & 0xFF, "")
     return f"v{(v >> 24) & 0xFF}.{(v >> 16) & 0xFF}.{(v >> 8) & 0xFF}{kind}"
 
@@ -447,6 +475,8 @@ def flight_data(path: str | Path, *, n_motors: int) -> FlightData:
     t, cmd, which = _motor_commands(log, n_motors)
     ok = _valid_times(t)
     t, cmd = t[ok], cmd[ok]
+    if t.size < 2:
+        raise InputError(f"{log.path}: {which} holds fewer than 2 samples")
     order = np.argsort(t, kind="stable")
     t, cmd = t[order], cmd[order]
     keep = np.concatenate([[True], np.diff(t) > 0])
