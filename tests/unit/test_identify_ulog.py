@@ -282,6 +282,9 @@ def test_cli_log_show_json_and_identify(tmp_path):
     assert r.exit_code == 0, r.output
     res = json.loads(r.stdout)
     assert abs(res["estimates"][0]["value"] / JMAVSIM_K - 1.0) < 0.05
+    # PX4's own hover-thrust estimator in the same flight (an independent estimate)
+    px4 = res["log_hover_throttle"]["hover_thrust_estimate"]
+    assert res["hover_throttle"] == pytest.approx(px4, rel=0.02)
     assert load_airframe(str(out)).name == "fitted"
     assert (tmp_path / "id.html").read_text().count("<figure") == 1
     # an existing --out is not replaced without --force, and nothing is written
