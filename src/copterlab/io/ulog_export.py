@@ -343,6 +343,10 @@ def _build(cols: dict, airframe: Airframe, s: dict, gains) -> ULogWriter:
     if a.has_propulsion:
         w.add_parameter("BAT1_N_CELLS", int(a.propulsion.battery.cells))
         w.add_parameter("BAT1_CAPACITY", float(a.propulsion.battery.capacity_mah))
+    else:
+        # actuator_motors holds Ω_cmd/Ω_max and the thrust is kΩ²: PX4's thrust model
+        # factor (rel. thrust = f u² + (1 − f) u) is 1, as copterlab.identify reads it back
+        w.add_parameter("THR_MDL_FAC", 1.0)
     rate = (s.get("controller_info") or {}).get("rate_hz")
     if rate is not None:
         w.add_parameter("COPTERLAB_CTRL_RATE_HZ", float(rate))
