@@ -18,6 +18,7 @@ import pytest
 pytest.importorskip("pyulog")
 
 from copterlab.airframe import load_airframe  # noqa: E402
+from copterlab.dynamics import P_GLOBAL_SIZE, R_K  # noqa: E402
 from copterlab.errors import InputError  # noqa: E402
 from copterlab.identify import FlightData, compare, identified_airframe, identify  # noqa: E402
 from copterlab.io.px4_msgs import FORMATS  # noqa: E402
@@ -89,7 +90,7 @@ def test_started_from_a_wrong_thrust_the_fit_finds_jmavsim(events_flight):
                                                  for r in af.rotors))
     before = compare(events_flight, wrong).stats["f_z"]["rms"]
     r = identify(events_flight, wrong, fit=["hover_throttle"])
-    k = r.P[58 + 7]  # rotor 1's R_K slot
+    k = r.P[P_GLOBAL_SIZE + R_K]  # rotor 1
     assert abs(k / JMAVSIM_K - 1.0) < 0.05
     assert r.after["f_z"]["rms"] < 0.3 * before
 
