@@ -40,6 +40,20 @@ REFERENCE = ("ref_pos_n_m", "ref_pos_e_m", "ref_pos_d_m", "ref_vel_n_m_s", "ref_
              "ref_yaw_rad", "ref_yaw_rate_rad_s", "ref_roll_rad", "ref_pitch_rad")
 SATURATION_FLAGS = "saturation_flags"
 GEAR_PENETRATION = "gear_penetration_m"
+# the estimator's (runs with sensors, docs/sensors.md): the estimate the controller flew
+# on, the 1σ of the error states, the innovations and the test ratios (NIS over the gate)
+EST_POS_NED = tuple("est_" + c for c in POS_NED)
+EST_VEL_NED = tuple("est_" + c for c in VEL_NED)
+EST_EULER = tuple("est_" + c for c in EULER)
+EST_RATES_B = tuple("est_" + c for c in RATES_B)
+EST_SD = ("sd_pos_n_m", "sd_pos_e_m", "sd_pos_d_m", "sd_vel_n_m_s", "sd_vel_e_m_s",
+          "sd_vel_d_m_s", "sd_att_x_rad", "sd_att_y_rad", "sd_att_z_rad",
+          "sd_gyro_bias_x_rad_s", "sd_gyro_bias_y_rad_s", "sd_gyro_bias_z_rad_s",
+          "sd_accel_bias_x_m_s2", "sd_accel_bias_y_m_s2", "sd_accel_bias_z_m_s2")
+INNOVATION = ("innov_gps_pos_n_m", "innov_gps_pos_e_m", "innov_gps_pos_d_m",
+              "innov_gps_vel_n_m_s", "innov_gps_vel_e_m_s", "innov_gps_vel_d_m_s",
+              "innov_baro_m", "innov_heading_rad", "innov_range_m")
+TEST_RATIO = ("test_gps_pos", "test_gps_vel", "test_baro", "test_heading", "test_range")
 
 
 @dataclass(frozen=True)
@@ -98,6 +112,27 @@ SCHEMA: tuple[ColumnSpec, ...] = (
     ColumnSpec(SATURATION_FLAGS, "bits", "allocation saturation: 1 thrust, 2 roll, 4 pitch, "
                "8 yaw"),
     ColumnSpec(GEAR_PENETRATION, "m", "deepest landing-gear point below the ground"),
+    *(ColumnSpec(n, u, f"estimate the controller flew on: {m}") for n, u, m in zip(
+        EST_POS_NED + EST_VEL_NED + EST_EULER + EST_RATES_B,
+        ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3,
+        ("north", "east", "down", "velocity north", "velocity east", "velocity down",
+         "roll", "pitch", "yaw", "body roll rate", "body pitch rate", "body yaw rate"),
+        strict=True)),
+    *(ColumnSpec(n, u, f"estimator's 1-sigma: {m}") for n, u, m in zip(
+        EST_SD, ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3 + ("m/s2",) * 3,
+        ("position north", "position east", "position down", "velocity north",
+         "velocity east", "velocity down", "attitude error about body x",
+         "attitude error about body y", "attitude error about body z", "gyro bias x",
+         "gyro bias y", "gyro bias z", "accelerometer bias x", "accelerometer bias y",
+         "accelerometer bias z"), strict=True)),
+    *(ColumnSpec(n, u, f"innovation (measured - predicted, last fused): {m}")
+      for n, u, m in zip(INNOVATION, ("m",) * 3 + ("m/s",) * 3 + ("m", "rad", "m"),
+                         ("GPS north", "GPS east", "GPS down", "GPS velocity north",
+                          "GPS velocity east", "GPS velocity down", "barometer height",
+                          "compass heading", "rangefinder slant range"), strict=True)),
+    *(ColumnSpec(n, "1", f"test ratio (NIS over the gate; > 1 rejected): {m}")
+      for n, m in zip(TEST_RATIO, ("GPS position", "GPS velocity", "barometer",
+                                   "compass heading", "rangefinder"), strict=True)),
 )
 
 _BY_TEMPLATE = {s.template: s for s in SCHEMA}

@@ -63,8 +63,10 @@ from copterlab.dynamics import (
     P_INERTIA_INV,
 )
 from copterlab.errors import InputError
+from copterlab.estimation.layout import EO_SIZE, XE_SIZE
 from copterlab.integrate import DEFAULT_DT
 from copterlab.logschema import CHARGE_USED
+from copterlab.sensors.pack import SP_NR, Y_BASE_SIZE
 from copterlab.sim.closed_loop import LoopSetup
 from copterlab.sim.layout import (
     EV_LATCHED,
@@ -94,9 +96,10 @@ from copterlab.sim.layout import (
     bundle_layout,
     loop_config,
     no_events,
+    sensing_sizes,
 )
 from copterlab.sim.paths import OP_SCALE, OP_SET, TGT_C, TGT_P, TGT_W, patch_table
-from copterlab.sim.stages import init_bundle, run_steps
+from copterlab.sim.stages import init_bundle, init_sensing, run_steps
 from copterlab.units import coulomb_to_mah, mah_to_coulomb
 
 
@@ -162,11 +165,13 @@ def _col(a, i):
 
 @njit(cache=True)
 def _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov_tgt, ov_idx,
-                 ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log, n_logged):
+                 ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log, n_logged,
+                 SP, EP):
     """Vehicle ``i`` of the batch: its own copies of every array (nothing written is shared
-    between threads), patched, set up by the same init kernel as a single run and flown
+    between threads), patched, set up by the same init kernels as a single run and flown
     by the same stages (:func:`copterlab.sim.stages.run_steps`); its final bundle is
-    column ``i`` of ``B_all``."""
+    column ``i`` of ``B_all``. ``SP``/``EP`` ([slot, vehicle]; None: no sensors): the
+    sensor suites (a column each: per-vehicle seeds) and estimators."""
     Pi = _col(P, i)
     Ci = _col(C, i)
     Wi = _col(W, i)
@@ -192,8 +197,17 @@ def _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov
         X = np.empty((0, nx))
         T = np.empty(0)
     REF = REF_log[i] if REF_log.shape[0] > 0 else no_ref
-    j = run_steps(B, L, Qi, Pi, Pw, Ci, Rpi, Ei, Wi, G, 0, n_steps, log_every, work, X, no_u,
-                  REF, no_flags, T)
+    if SP is not None:
+        SPi = _col(SP, i)
+        EPi = _col(EP, i)
+        init_sensing(B, L, SPi, EPi, Pi, 0.0)
+        no_xel = np.empty((0, XE_SIZE + EO_SIZE))
+        no_yl = np.empty((0, Y_BASE_SIZE + int(SPi[SP_NR])))
+        j = run_steps(B, L, Qi, Pi, Pw, Ci, Rpi, Ei, Wi, G, 0, n_steps, log_every, work, X,
+                      no_u, REF, no_flags, T, SPi, EPi, no_xel, no_yl)
+    else:
+        j = run_steps(B, L, Qi, Pi, Pw, Ci, Rpi, Ei, Wi, G, 0, n_steps, log_every, work, X,
+                      no_u, REF, no_flags, T)
     s = L[L_SM]
     o_ev = L[L_EV]
     B[s + SM_TOUCHDOWN] = B[o_ev + EV_TOUCHDOWN]
@@ -208,12 +222,13 @@ def _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov
 
 @njit(cache=True, parallel=True)
 def batch_kernel(L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov_tgt, ov_idx,
-                 ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log, n_logged):
+                 ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log, n_logged,
+                 SP=None, EP=None):
     """Every vehicle of the batch, in parallel over the cores."""
     for i in prange(B_all.shape[1]):
         _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov_tgt,
                      ov_idx, ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log,
-                     n_logged)
+                     n_logged, SP, EP)
 
 
 # ---------------------------------------------------------------------------
@@ -248,6 +263,8 @@ class BatchPlan:
     ov_val: np.ndarray
     fix_inertia: bool
     info: dict = field(default_factory=dict)
+    SP: np.ndarray | None = None  # [slot, vehicle] sensor suites (None: ideal, the truth)
+    EP: np.ndarray | None = None  # [slot, 1] the estimator
 
     @property
     def dt(self) -> float:
@@ -257,9 +274,10 @@ class BatchPlan:
     @property
     def nbytes(self) -> int:
         """Bytes held by the plan's arrays."""
-        return int(sum(a.nbytes for a in (self.x0, self.u0, self.P, self.C, self.cs0, self.Rp,
-                                          self.E, self.W, self.G, self.Q, self.ov_tgt,
-                                          self.ov_idx, self.ov_op, self.ov_col, self.ov_val)))
+        arrs = (self.x0, self.u0, self.P, self.C, self.cs0, self.Rp, self.E, self.W, self.G,
+                self.Q, self.ov_tgt, self.ov_idx, self.ov_op, self.ov_col, self.ov_val)
+        arrs += tuple(a for a in (self.SP, self.EP) if a is not None)
+        return int(sum(a.nbytes for a in arrs))
 
 
 def estimate_bytes(n: int, n_columns: int, n_bundle: int, n_states: int, n_log: int) -> int:
@@ -361,7 +379,8 @@ def _validate(airframe: Airframe, n: object, overrides: dict | None, controller:
 def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = None,
                controller: str = "pid", dt: float = DEFAULT_DT, duration_s: float | None = None,
                wind=None, log_every: int | None = None,
-               max_memory_bytes: int | None = None) -> BatchPlan:
+               max_memory_bytes: int | None = None, sensing=None,
+               sensor_seeds=None) -> BatchPlan:
     """Validate a batch and build its base arrays (the first half of :func:`simulate_batch`).
 
     ``mission``: a :class:`copterlab.missions.Mission` or a built-in mission name / TOML
@@ -370,8 +389,20 @@ def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = 
     (:mod:`copterlab.missions.reference`, e.g. ``hold_reference``) flown from the hover
     trim at 1 m as :func:`copterlab.sim.closed_loop.simulate_closed_loop` does, for
     ``duration_s``. ``duration_s`` otherwise cuts a mission short.
+    ``sensing`` (:func:`copterlab.sim.sensing.resolve_sensing`; None: the true state):
+    every vehicle flies that board, vehicle ``i`` with the sensor noise of
+    ``sensor_seeds[i]`` (default: ``i``).
     """
     n, names, values, table = _validate(airframe, n, overrides, controller)
+    if sensing is not None:
+        from copterlab.sim.sensing import check_mission_sensors
+
+        if not isinstance(mission, np.ndarray):
+            check_mission_sensors(sensing, getattr(mission, "name", str(mission)))
+        seeds = np.arange(n) if sensor_seeds is None else np.asarray(sensor_seeds)
+        if seeds.shape != (n,) or not np.all((seeds >= 0) & (seeds == np.floor(seeds))
+                                             & (seeds < 2.0**53)):
+            raise InputError(f"sensor_seeds: needs {n} whole numbers in [0, 2**53)")
     if log_every is not None and (isinstance(log_every, bool) or int(log_every) != log_every
                                   or log_every < 1):
         raise InputError(f"log_every: must be a whole number >= 1 or None, got {log_every!r}")
@@ -393,8 +424,12 @@ def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = 
     nx = airframe.n_states
     cols = len(names)
     # the bundle's size is known before the controller is built
+    n_sens = (0, 0)
+    if sensing is not None:
+        n_sens = sensing_sizes(sensing.pack(airframe, dt=dt)[0], nx)
     n_bundle = int(bundle_layout(nx, airframe.n_inputs,
-                                 check_controller(controller).state_size(airframe))[L_TOTAL])
+                                 check_controller(controller).state_size(airframe),
+                                 *n_sens)[L_TOTAL])
     limit = available_memory_bytes() if max_memory_bytes is None else int(max_memory_bytes)
 
     def n_log_of(n_steps: int) -> int:
@@ -431,10 +466,16 @@ def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = 
         v = values[c]
         vals[c] = mah_to_coulomb(v) if name == "propulsion.battery.capacity_mah" else v
     G = GuardLimits().packed()
-    Q = loop_config(dt, setup["ctrl_every"], setup["delay"], summary=True)
+    SP = EP = None
+    if sensing is not None:
+        SP, EP = sensing.pack_seeds(airframe, seeds, dt=dt,
+                                    duration_s=setup["n_steps"] * dt)
+    Q = loop_config(dt, setup["ctrl_every"], setup["delay"], summary=True,
+                    sensors=0 if SP is None else 1,
+                    estimator=0 if EP is None else int(EP[0, 0]))
     return BatchPlan(
         airframe=airframe, n=n, names=tuple(names),
-        L=bundle_layout(nx, airframe.n_inputs, setup["cs0"].size), Q=_cols(Q),
+        L=bundle_layout(nx, airframe.n_inputs, setup["cs0"].size, *n_sens), Q=_cols(Q),
         x0=_cols(setup["x0"]), u0=_cols(setup["u0"]), cs0=setup["cs0"], P=_cols(setup["P"]),
         C=_cols(setup["C"]), Rp=_cols(setup["Rp"]), E=_cols(setup["E"]),
         W=_cols(setup["W"]), G=G, n_steps=setup["n_steps"],
@@ -442,7 +483,8 @@ def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = 
         n_log=n_log, ov_tgt=np.array(tgt, dtype=np.int64), ov_idx=np.array(idx, dtype=np.int64),
         ov_op=np.array(op, dtype=np.int64), ov_col=np.array(col, dtype=np.int64), ov_val=vals,
         fix_inertia=any(nm.startswith("inertia_kg_m2.") for nm in names),
-        info={k: v for k, v in setup.items() if k in ("mission", "controller", "wind")})
+        info={k: v for k, v in setup.items() if k in ("mission", "controller", "wind")}
+        | ({} if sensing is None else sensing.describe()), SP=SP, EP=EP)
 
 
 def _cols(a: np.ndarray) -> np.ndarray:
@@ -503,7 +545,9 @@ def vehicle_arrays(plan: BatchPlan, i: int) -> LoopSetup:
     patch_vehicle(int(i), P, C, W, x0, plan.ov_tgt, plan.ov_idx, plan.ov_op, plan.ov_col,
                   plan.ov_val, plan.fix_inertia)
     return LoopSetup(x0=x0, u0=col(plan.u0), cs0=plan.cs0.copy(), P=P, C=C, Rp=col(plan.Rp),
-                     E=col(plan.E), W=W, G=plan.G.copy(), Q=col(plan.Q), L=plan.L)
+                     E=col(plan.E), W=W, G=plan.G.copy(), Q=col(plan.Q), L=plan.L,
+                     SP=None if plan.SP is None else col(plan.SP),
+                     EP=None if plan.EP is None else col(plan.EP))
 
 
 @dataclass
@@ -621,7 +665,8 @@ def simulate_batch(airframe: Airframe, mission, *, n: int,
                    overrides: dict[str, np.ndarray] | None = None, controller: str = "pid",
                    dt: float = DEFAULT_DT, duration_s: float | None = None, wind=None,
                    log_every: int | None = None, max_memory_bytes: int | None = None,
-                   threads: int | None = None) -> BatchResult:
+                   threads: int | None = None, sensing=None,
+                   sensor_seeds=None) -> BatchResult:
     """Fly ``n`` vehicles — ``airframe`` with per-vehicle ``overrides`` (name → array of
     length ``n``; names in this module's docstring) — on ``mission``, in parallel.
 
@@ -633,6 +678,7 @@ def simulate_batch(airframe: Airframe, mission, *, n: int,
     whose arrays would not fit in ``max_memory_bytes`` (default: the memory available)
     — raises :class:`copterlab.errors.InputError` before anything is compiled or
     allocated. ``threads`` caps the worker threads (default: numba's, one a core).
+    ``sensing``/``sensor_seeds``: the flight board (:func:`plan_batch`).
     """
     import numba
 
@@ -642,7 +688,8 @@ def simulate_batch(airframe: Airframe, mission, *, n: int,
                          f"{threads!r}")
     plan = plan_batch(airframe, mission, n=n, overrides=overrides, controller=controller,
                       dt=dt, duration_s=duration_s, wind=wind, log_every=log_every,
-                      max_memory_bytes=max_memory_bytes)
+                      max_memory_bytes=max_memory_bytes, sensing=sensing,
+                      sensor_seeds=sensor_seeds)
     return run_plan(plan, threads=threads,
                     overrides={k: np.asarray(v, dtype=float)
                                for k, v in (overrides or {}).items()})
@@ -677,7 +724,7 @@ def run_plan(plan: BatchPlan, *, threads: int | None = None,
         batch_kernel(plan.L, plan.Q, plan.x0, plan.u0, plan.cs0, plan.P, plan.C, plan.Rp,
                      plan.E, plan.W, plan.G, plan.n_steps, plan.log_every, plan.ov_tgt,
                      plan.ov_idx, plan.ov_op, plan.ov_col, plan.ov_val, plan.fix_inertia,
-                     B_all, X_log, T_log, REF_log, n_logged)
+                     B_all, X_log, T_log, REF_log, n_logged, plan.SP, plan.EP)
         wall = time.perf_counter() - t0
         used = numba.get_num_threads()
     finally:

@@ -22,8 +22,10 @@ from copterlab.control.cascade import REF_NAMES, REF_SIZE
 from copterlab.control.registry import Controller, build_controller
 from copterlab.dynamics import P_GLOBAL_SIZE, P_N_ROTORS, R_WMAX, ROTOR_STRIDE, pack_params
 from copterlab.errors import InputError
+from copterlab.estimation.layout import EO_SIZE, XE_SIZE
 from copterlab.integrate import DEFAULT_DT
 from copterlab.missions.wind import pack_wind
+from copterlab.sensors.pack import SP_NR, Y_BASE_SIZE
 from copterlab.sim.core import SimResult, check_run_args, electrical_columns
 from copterlab.sim.layout import (
     E_CELLS,
@@ -51,8 +53,9 @@ from copterlab.sim.layout import (
     event_record,
     loop_config,
     no_events,
+    sensing_sizes,
 )
-from copterlab.sim.stages import init_bundle, run_steps
+from copterlab.sim.stages import init_bundle, init_sensing, run_steps
 
 GUARDS_OFF = GuardLimits(float("inf"), float("inf"), math.pi, float("inf"))
 
@@ -65,7 +68,8 @@ class LoopSetup:
     reference (:mod:`copterlab.missions.reference`), ``E`` events, ``W`` wind
     (:func:`copterlab.missions.wind.pack_wind`), ``G`` guard limits, ``Q`` loop
     configuration; ``x0``/``u0``/``cs0`` the initial state, inputs and controller
-    state; ``L`` the bundle layout."""
+    state; ``L`` the bundle layout; ``SP``/``EP`` the sensor suite and estimator (None:
+    the controller reads the true state)."""
 
     x0: np.ndarray
     u0: np.ndarray
@@ -78,6 +82,8 @@ class LoopSetup:
     G: np.ndarray
     Q: np.ndarray
     L: np.ndarray
+    SP: np.ndarray | None = None  # sensor suite (copterlab.sensors.pack_sensors); None: ideal
+    EP: np.ndarray | None = None  # estimator (copterlab.estimation.pack_estimator)
 
     @property
     def dt(self) -> float:
@@ -95,9 +101,14 @@ class LoopSetup:
 def loop_setup(*, x0: np.ndarray, u0: np.ndarray, P: np.ndarray, ctrl: Controller,
                Rp: np.ndarray, E: np.ndarray | None = None, W: np.ndarray | None = None,
                guards: GuardLimits | None = None, dt: float = DEFAULT_DT,
-               summary: bool = False) -> LoopSetup:
+               summary: bool = False, SP: np.ndarray | None = None,
+               EP: np.ndarray | None = None) -> LoopSetup:
     """One vehicle's :class:`LoopSetup` from its packed parts; no events, calm air and
-    no guards (:data:`GUARDS_OFF`) unless given."""
+    no guards (:data:`GUARDS_OFF`) unless given. ``SP``/``EP`` (both or neither): the
+    sensor suite and the estimator the controller flies on (:mod:`copterlab.sim.sensing`
+    packs them); None: the true state, the loop without its sensor stages."""
+    if (SP is None) != (EP is None):
+        raise InputError("loop_setup: a sensor suite SP needs an estimator EP and back")
     x0 = np.ascontiguousarray(x0, dtype=float)
     u0 = np.ascontiguousarray(u0, dtype=float)
     cs0 = np.ascontiguousarray(ctrl.state0, dtype=float)
@@ -108,14 +119,20 @@ def loop_setup(*, x0: np.ndarray, u0: np.ndarray, P: np.ndarray, ctrl: Controlle
         E=no_events() if E is None else np.ascontiguousarray(E, dtype=float),
         W=pack_wind(None) if W is None else np.ascontiguousarray(W, dtype=float),
         G=(GUARDS_OFF if guards is None else guards).packed(),
-        Q=loop_config(dt, ctrl.ctrl_every, ctrl.delay_samples, summary=summary),
-        L=bundle_layout(x0.size, u0.size, cs0.size))
+        Q=loop_config(dt, ctrl.ctrl_every, ctrl.delay_samples, summary=summary,
+                      sensors=0 if SP is None else 1,
+                      estimator=0 if EP is None else int(EP[0])),
+        L=bundle_layout(x0.size, u0.size, cs0.size, *sensing_sizes(SP, x0.size)),
+        SP=None if SP is None else np.ascontiguousarray(SP, dtype=float),
+        EP=None if EP is None else np.ascontiguousarray(EP, dtype=float))
 
 
 def new_bundle(setup: LoopSetup) -> Bundle:
     """A fresh run's bundle (the compiled init the batch runs too)."""
     B = np.empty(int(setup.L[L_TOTAL]))
     init_bundle(B, setup.L, setup.x0, setup.u0, setup.cs0)
+    if setup.SP is not None:
+        init_sensing(B, setup.L, setup.SP, setup.EP, setup.P, 0.0)
     return Bundle(B, setup.L)
 
 
@@ -131,6 +148,8 @@ class LoopOutput:
     n_logged: int
     status: int  # STATUS_* of copterlab.sim.layout
     bundle: Bundle
+    estimate: np.ndarray | None = None  # (n_rows, 13 + EO_SIZE) with sensors: xe | eo
+    samples: np.ndarray | None = None  # (n_steps, y size): measurements, log_sensors only
 
     @property
     def x_end(self) -> np.ndarray:
@@ -141,7 +160,9 @@ class LoopOutput:
         """The same output cut to its valid rows."""
         n = self.n_logged
         return LoopOutput(self.states[:n], self.inputs[:n], self.ref[:n], self.flags[:n],
-                          self.time_s[:n], n, self.status, self.bundle)
+                          self.time_s[:n], n, self.status, self.bundle,
+                          None if self.estimate is None else self.estimate[:n],
+                          self.samples)
 
 
 @njit(cache=True)
@@ -161,18 +182,49 @@ def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every):
     return X, U, REF, FLAGS, T, j
 
 
+@njit(cache=True)
+def _run_chunk_sensing(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every, SP, EP,
+                       log_samples):
+    nx = L[L_SIZE_OFFSET + L_X]
+    nu = L[L_SIZE_OFFSET + L_U]
+    n_log = (n_steps + log_every - 1) // log_every + 1
+    X = np.empty((n_log, nx))
+    T = np.empty(n_log)
+    U = np.empty((n_log, nu))
+    REF = np.zeros((n_log, REF_SIZE))
+    FLAGS = np.zeros(n_log, dtype=np.int64)
+    XEL = np.zeros((n_log, XE_SIZE + EO_SIZE))
+    ny = Y_BASE_SIZE + int(SP[SP_NR])
+    YL = np.zeros((n_steps if log_samples else 0, ny))
+    Pw = P.copy()
+    work = np.empty((5, nx))
+    j = run_steps(B, L, Q, P, Pw, C, Rp, E, W, G, k0, n_steps, log_every, work, X, U, REF,
+                  FLAGS, T, SP, EP, XEL, YL)
+    return X, U, REF, FLAGS, T, j, XEL, YL
+
+
 def closed_loop_run(setup: LoopSetup, bundle: Bundle, k0: int, n_steps: int,
-                    log_every: int = 1) -> LoopOutput:
+                    log_every: int = 1, *, log_samples: bool = False) -> LoopOutput:
     """Fly physics steps ``k0 … k0 + n_steps − 1`` (t = k·dt) of ``bundle`` in place, the
     controller sampled every ``ctrl_every`` steps (zero-order hold; delay 1 applies each
     command one controller sample late). The first logged row is the state at step
     ``k0``; the run stops early at touchdown + ``E_STOP_AFTER_S``, a non-finite state
-    or a tripped guard (``status``)."""
-    X, U, REF, FL, T, j = _run_chunk(bundle.data, setup.L, setup.Q, setup.P, setup.C,
-                                     setup.Rp, setup.E, setup.W, setup.G, int(k0),
-                                     int(n_steps), int(log_every))
+    or a tripped guard (``status``). With sensors (``setup.SP``) the output's
+    ``estimate`` holds the estimate and the estimator's outputs a logged row, and
+    ``log_samples`` keeps every step's measurements (``samples``)."""
+    if setup.SP is None:
+        X, U, REF, FL, T, j = _run_chunk(bundle.data, setup.L, setup.Q, setup.P, setup.C,
+                                         setup.Rp, setup.E, setup.W, setup.G, int(k0),
+                                         int(n_steps), int(log_every))
+        XEL = YL = None
+    else:
+        X, U, REF, FL, T, j, XEL, YL = _run_chunk_sensing(
+            bundle.data, setup.L, setup.Q, setup.P, setup.C, setup.Rp, setup.E, setup.W,
+            setup.G, int(k0), int(n_steps), int(log_every), setup.SP, setup.EP,
+            bool(log_samples))
     status = int(bundle.data[setup.L[L_SM] + SM_STATUS])
-    return LoopOutput(X, U, REF, FL, T, int(j), status, bundle)
+    return LoopOutput(X, U, REF, FL, T, int(j), status, bundle, XEL,
+                      YL if log_samples else None)
 
 
 def bundle_events(bundle: Bundle) -> np.ndarray:

@@ -159,18 +159,25 @@ class MissionRun:
     limits: GuardLimits
     wind: object  # the WindSpec flown (None: calm)
     start_altitude_m: float
+    sensing: object = None  # copterlab.sim.sensing.Sensing (None: the true state)
+    sensor_seed: int = 0
 
 
 def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=None,
                 gains=None, design_airframe: Airframe | None = None, dt: float = DEFAULT_DT,
                 limits: GuardLimits | None = None, design_ctrl=None,
-                design_trim_inputs: np.ndarray | None = None) -> MissionRun:
+                design_trim_inputs: np.ndarray | None = None, sensing=None,
+                sensor_seed: int = 0) -> MissionRun:
     """Set ``mission`` up for ``airframe`` as :func:`fly_mission` flies it (arguments as
     there). ``design_ctrl`` / ``design_trim_inputs``: the controller and the design
-    airframe's hover-trim inputs when already built (a study reuses the nominal ones)."""
+    airframe's hover-trim inputs when already built (a study reuses the nominal ones).
+    ``sensing`` (:func:`copterlab.sim.sensing.resolve_sensing`; None: the true state)
+    with its noise from ``sensor_seed``."""
     from copterlab.missions import compile_mission
+    from copterlab.sim.sensing import check_mission_sensors
     from copterlab.trim import hover_trim
 
+    check_mission_sensors(sensing, mission.name)
     limits = GuardLimits() if limits is None else limits
     trim = hover_trim(airframe)
     x0 = ground_start_state(airframe, trim)
@@ -193,10 +200,14 @@ def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=No
         u0 = hover_trim(design).inputs if design_trim_inputs is None else design_trim_inputs
     spec = mission.wind if wind is None else wind
     E, duration = mission_events(airframe, mission, compiled)
+    SP = EP = None
+    if sensing is not None:
+        SP, EP = sensing.pack(airframe, dt=dt, seed=sensor_seed, duration_s=duration)
     setup = loop_setup(x0=x0, u0=u0, P=pack_params(airframe), ctrl=ctrl, Rp=compiled.Rp,
-                       E=E, W=pack_wind(spec), guards=limits, dt=dt)
+                       E=E, W=pack_wind(spec), guards=limits, dt=dt, SP=SP, EP=EP)
     return MissionRun(airframe, design, mission, compiled, controller, ctrl, setup,
-                      int(math.ceil(duration / dt)), duration, limits, spec, h0)
+                      int(math.ceil(duration / dt)), duration, limits, spec, h0, sensing,
+                      int(sensor_seed))
 
 
 def mission_outcome(run: MissionRun, *, time_s: np.ndarray, states: np.ndarray,
@@ -246,7 +257,9 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
                 crash_speed_m_s: float = CRASH_SPEED_M_S,
                 flyaway_distance_m: float = FLYAWAY_DISTANCE_M,
                 max_tilt_rad: float = FLIP_TILT_RAD,
-                overspeed_factor: float = OVERSPEED_FACTOR) -> FlightResult:
+                overspeed_factor: float = OVERSPEED_FACTOR, sensors=None,
+                estimator: str | None = None, sensor_seed: int = 0,
+                log_sensors: bool = False) -> FlightResult:
     """Fly ``mission`` (a :class:`copterlab.missions.Mission`) on ``airframe``.
 
     ``wind`` overrides the mission's own wind (a WindSpec; None keeps the
@@ -273,25 +286,43 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     (a rotor above ``overspeed_factor`` times its ``speed_max_rad_s``) or
     "diverged" (a non-finite state); ``info["guard"]`` says which step tripped it (the log
     ends with that step's state).
+
+    ``sensors`` (a shipped profile's name, a TOML file, a SensorProfile, or a resolved
+    :class:`copterlab.sim.sensing.Sensing`; None: ideal) and ``estimator`` (None: the
+    profile's default) give the flight board the controller flies on, its noise drawn
+    from ``sensor_seed``; the requirements are judged on the true state, and the log adds
+    the estimate, its 1σ, the innovations and the test ratios. ``log_sensors`` keeps
+    every sensor sample (``info["sensor_samples"]``: per sensor, a dict of columns at its
+    own rate; :func:`copterlab.sim.sensing.sensor_sample_tables`).
     """
+    from copterlab.sim.sensing import Sensing, resolve_sensing
+
+    sensing = sensors if isinstance(sensors, Sensing) or sensors is None and estimator is None \
+        else resolve_sensing(sensors, estimator)
     limits = GuardLimits(crash_speed_m_s, flyaway_distance_m, max_tilt_rad, overspeed_factor)
     t_wall = time.perf_counter()
     with watch_compiles() as watch:
         run = mission_run(airframe, mission, controller=controller, wind=wind, gains=gains,
-                          design_airframe=design_airframe, dt=dt, limits=limits)
+                          design_airframe=design_airframe, dt=dt, limits=limits,
+                          sensing=sensing, sensor_seed=sensor_seed)
         setup, ctrl = run.setup, run.ctrl
         bundle = new_bundle(setup)
         n_total, duration = run.n_total, run.duration
         chunk = max(log_every, int(round(CHUNK_S / dt)) // log_every * log_every)
         logs = []
+        samples: list = []
         status = "completed"
         tripped: dict | None = None
         k = 0
         try:
             while k < n_total:
                 n = min(chunk, n_total - k)
-                out = closed_loop_run(setup, bundle, k, n, log_every).valid()
+                out = closed_loop_run(setup, bundle, k, n, log_every,
+                                      log_samples=log_sensors).valid()
                 logs.append(out if not logs else _drop_first(out))
+                if log_sensors and out.samples is not None:
+                    flown = int(round(out.time_s[-1] / dt)) - k
+                    samples.append((k, out.samples[:flown]))
                 k += n
                 if progress is not None:
                     progress(min(k * dt, duration), duration)
@@ -316,6 +347,12 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
             extra[name] = Ra[:, i]
         extra[ls.SATURATION_FLAGS] = Fa.astype(float)
         extra[ls.GEAR_PENETRATION] = pen
+        if sensing is not None:
+            from copterlab.sim.sensing import estimate_columns
+
+            XE = np.concatenate([o.estimate for o in logs]) if logs else None
+            if XE is not None:
+                extra.update(estimate_columns(XE))
         res = SimResult(time_s=t, states=Xa, inputs=Ua, state_names=airframe.state_names,
                         input_names=airframe.input_names,
                         servo_names=tuple(s.name for s in airframe.servos),
@@ -338,6 +375,12 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
                 "wind": None if run.wind is None else str(run.wind),
                 "start_altitude_m": run.start_altitude_m,
                 "guard": tripped, "guard_limits": limits.to_dict()}
+        if sensing is not None:
+            info["sensing"] = {**sensing.describe(), "seed": int(sensor_seed)}
+            if log_sensors:
+                from copterlab.sim.sensing import sensor_sample_tables
+
+                info["sensor_samples"] = sensor_sample_tables(setup.SP, samples, dt)
     return FlightResult(res, mission, compiled, reqs, status, passed, float(t[-1]),
                         flight_time, time.perf_counter() - t_wall, ev, info,
                         compile_s=watch.seconds)
@@ -346,4 +389,5 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
 def _drop_first(out):
     """A chunk's output without its first row (the previous chunk's last)."""
     return type(out)(out.states[1:], out.inputs[1:], out.ref[1:], out.flags[1:],
-                     out.time_s[1:], out.n_logged - 1, out.status, out.bundle)
+                     out.time_s[1:], out.n_logged - 1, out.status, out.bundle,
+                     None if out.estimate is None else out.estimate[1:], out.samples)

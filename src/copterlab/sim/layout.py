@@ -136,8 +136,8 @@ L_GR = 7  # guard record (GR_SIZE)
 L_FLAGS = 8  # 1: the allocation's saturation flags of the last controller sample
 L_WS = 9  # wind state (WS_SIZE)
 L_CS = 10  # controller state (n_cs)
-L_YS = 11  # sensor state and measurements (n_ys; 0 for ideal sensors)
-L_XE = 12  # estimator state (n_xe; 0 for the truth pass-through)
+L_YS = 11  # sensors: [ss | y | xdot] (n_ys; 0 without a sensor suite)
+L_XE = 12  # estimator: [es | xc | eo] (n_xe; 0 without a sensor suite)
 L_SM = 13  # summary (SM_SIZE)
 L_N_SLOTS = 14  # offsets above; then the sizes of the same parts, then the total
 L_SIZE_OFFSET = L_N_SLOTS
@@ -146,6 +146,19 @@ L_LEN = 2 * L_N_SLOTS + 1
 
 BUNDLE_PARTS = ("x", "u", "u_pending", "u_cmd", "ref", "wrench", "events", "guard", "flags",
                 "wind_state", "controller_state", "sensors", "estimator", "summary")
+
+
+def sensing_sizes(SP: np.ndarray | None, n_x: int) -> tuple[int, int]:
+    """The sizes (n_ys, n_xe) of a bundle's sensor part [ss | y | xdot] and estimator part
+    [es | xc | eo] for the sensor suite ``SP`` (None: no sensors, (0, 0)); the stages
+    split them (:func:`copterlab.sim.stages.sensing_parts`)."""
+    if SP is None:
+        return 0, 0
+    from copterlab.estimation.layout import EO_SIZE, ES_SIZE
+    from copterlab.sensors.pack import layout
+
+    lay = layout(SP)
+    return lay.ss_size + lay.y_size + n_x, ES_SIZE + n_x + EO_SIZE
 
 
 def bundle_layout(n_x: int, n_u: int, n_cs: int, n_ys: int = 0, n_xe: int = 0) -> np.ndarray:

@@ -45,14 +45,19 @@ from copterlab.dynamics import (
     R_WMAX,
     ROTOR_STRIDE,
     body_penetration,
+    derivative_into,
     gear_penetration,
     state_of_charge,
     supply_voltage,
 )
+from copterlab.estimation.layout import EO_SIZE, ES_SIZE, XE_SIZE
+from copterlab.estimation.step import estimator_init, estimator_step
 from copterlab.integrate import STATUS_NONFINITE, STATUS_OK, rk4_step
 from copterlab.jit import kernel
 from copterlab.missions.reference import landing_reference, reference_at
 from copterlab.missions.wind import WS_LAST, wind_step
+from copterlab.sensors.kernels import sensors_init, sensors_step
+from copterlab.sensors.pack import SP_NR, SS_BASE_SIZE, Y_BASE_SIZE
 from copterlab.sim.layout import (
     E_CELLS,
     E_GROUND_ALT,
@@ -109,8 +114,6 @@ from copterlab.sim.layout import (
     Q_CTRL_EVERY,
     Q_DELAY,
     Q_DT,
-    Q_ESTIMATOR,
-    Q_SENSORS,
     Q_SUMMARY,
     SM_FINAL_POS_ERR,
     SM_MAX_ALT_ERR,
@@ -188,20 +191,80 @@ def reference_stage(t: float, x: np.ndarray, u: np.ndarray, Pw: np.ndarray, Rp: 
     return v_bus
 
 
-# --- 2., 3. sensors and estimator (the seams: ideal sensors, truth pass-through) ----------
+# --- 2., 3. sensors and estimator ---------------------------------------------------------
+# The loop runs them only when it is given a sensor suite ``SP`` and an estimator ``EP``
+# (run_steps' optional arguments; None: ideal sensors, the controller reads the truth, and
+# numba prunes these stages from the compiled loop). The bundle's sensor part is
+# [ss | y | xdot] (the sensor state, the measurements, the state derivative the IMU
+# reads), its estimator part [es | xc | eo] (the estimator state, the x-shaped array the
+# controller reads, the estimator's log outputs): :func:`sensing_parts`.
 @kernel
-def sensors_stage(kind: int, t: float, k: int, x: np.ndarray, ys: np.ndarray) -> None:
-    """Measurements of the true state ``x`` into the sensor part ``ys`` of the bundle.
-    ``SENSORS_IDEAL`` (0) measures nothing: the estimator reads the true state."""
-    return
+def sensing_parts(SP: np.ndarray, nx: int) -> tuple:
+    """Offsets within the bundle's sensor part of ``y`` and ``xdot`` (``ss`` starts at 0),
+    and within the estimator part of ``xc`` and ``eo`` (``es`` starts at 0)."""
+    o_y = SS_BASE_SIZE + int(SP[SP_NR])
+    o_xdot = o_y + Y_BASE_SIZE + int(SP[SP_NR])
+    return o_y, o_xdot, ES_SIZE, ES_SIZE + nx
 
 
 @kernel
-def estimator_stage(kind: int, t: float, k: int, x: np.ndarray, ys: np.ndarray,
-                    xe: np.ndarray) -> bool:
-    """Update the estimate in ``xe`` from the measurements ``ys``. Returns whether the
-    controller reads the true state (``ESTIMATOR_TRUTH``, 0) instead of ``xe``."""
-    return True
+def init_sensing(B: np.ndarray, L: np.ndarray, SP: np.ndarray, EP: np.ndarray,
+                 P: np.ndarray, t0: float) -> None:
+    """Start the sensors and the estimator of a fresh bundle (after :func:`init_bundle`):
+    the sensor state from the suite's seed, the derivative the IMU reads first (the
+    start state under its held inputs), the estimator from the true start at ``t0``, the
+    controller's input from the truth."""
+    nx = L[L_SIZE_OFFSET + L_X]
+    nu = L[L_SIZE_OFFSET + L_U]
+    x = B[L[L_X] : L[L_X] + nx]
+    u = B[L[L_U] : L[L_U] + nu]
+    ys = B[L[L_YS] : L[L_YS] + L[L_SIZE_OFFSET + L_YS]]
+    est = B[L[L_XE] : L[L_XE] + L[L_SIZE_OFFSET + L_XE]]
+    o_y, o_xdot, o_xc, o_eo = sensing_parts(SP, nx)
+    sensors_init(SP, ys[:o_y])
+    derivative_into(t0, x, u, P, ys[o_xdot : o_xdot + nx])
+    estimator_init(EP, est[:o_xc], x, t0)
+    for i in range(nx):
+        est[o_xc + i] = x[i]
+
+
+@kernel
+def sensors_stage(k: int, t: float, x: np.ndarray, SP: np.ndarray, ys: np.ndarray) -> None:
+    """The measurements of step ``k`` (t = k·dt) of the true state ``x`` into the sensor
+    part ``ys`` = [ss | y | xdot] (:func:`copterlab.sensors.kernels.sensors_step`)."""
+    o_y, o_xdot, _, _ = sensing_parts(SP, x.shape[0])
+    sensors_step(k, t, x, ys[o_xdot : o_xdot + x.shape[0]], SP, ys[:o_y],
+                 ys[o_y:o_xdot])
+
+
+@kernel
+def estimator_stage(t: float, x: np.ndarray, SP: np.ndarray, EP: np.ndarray,
+                    ys: np.ndarray, est: np.ndarray) -> None:
+    """The estimate from the measurements in ``ys`` into the estimator part
+    ``est`` = [es | xc | eo]: ``xc`` is ``x`` with slots 0–12 (position, velocity,
+    attitude, body rates) replaced by the estimate
+    (:func:`copterlab.estimation.step.estimator_step`); the rest (rotor speeds, servo
+    angles, charge) stays the truth. The controller reads ``xc``."""
+    nx = x.shape[0]
+    o_y, o_xdot, o_xc, o_eo = sensing_parts(SP, nx)
+    xc = est[o_xc : o_xc + nx]
+    for i in range(nx):
+        xc[i] = x[i]
+    estimator_step(t, x, ys[o_y:o_xdot], EP, est[:o_xc], xc[:XE_SIZE],
+                   est[o_eo : o_eo + EO_SIZE])
+
+
+@kernel
+def log_sensing(j: int, SP: np.ndarray, ys: np.ndarray, est: np.ndarray, nx: int,
+                XEL: np.ndarray) -> None:
+    """Log row ``j`` of the estimate and the estimator's outputs: ``XEL[j]`` =
+    [xc[0:13] | eo] (when ``XEL`` has rows)."""
+    if XEL.shape[0] > 0:
+        o_y, o_xdot, o_xc, o_eo = sensing_parts(SP, nx)
+        for i in range(XE_SIZE):
+            XEL[j, i] = est[o_xc + i]
+        for i in range(EO_SIZE):
+            XEL[j, XE_SIZE + i] = est[o_eo + i]
 
 
 # --- 6. actuators ------------------------------------------------------------------------
@@ -396,7 +459,8 @@ def log_stage(j: int, x: np.ndarray, u: np.ndarray, ref: np.ndarray, flags: int,
 def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np.ndarray,
               C: np.ndarray, Rp: np.ndarray, E: np.ndarray, W: np.ndarray, G: np.ndarray,
               k0: int, n_steps: int, log_every: int, work: np.ndarray, X: np.ndarray,
-              U: np.ndarray, REF: np.ndarray, FLAGS: np.ndarray, T: np.ndarray) -> int:
+              U: np.ndarray, REF: np.ndarray, FLAGS: np.ndarray, T: np.ndarray,
+              SP=None, EP=None, XEL=None, YL=None) -> int:
     """Fly physics steps ``k0 … k0 + n_steps − 1`` (t = k·dt) of the vehicle whose bundle
     is ``B`` (layout ``L``), the stages in the module's order; the bundle carries
     everything from one call to the next, so a run flown in chunks equals one flown
@@ -406,6 +470,14 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
     ``T`` has one row per logged sample (zero rows: nothing is logged); ``X``/``U``/
     ``REF``/``FLAGS`` are written where they have rows; the first row is the state at
     step ``k0``.
+
+    With a sensor suite ``SP`` (:func:`copterlab.sensors.pack_sensors`) and an estimator
+    ``EP`` (:func:`copterlab.estimation.pack_estimator`; the bundle set up by
+    :func:`init_sensing` too) the sensors and estimator stages run every step and the
+    controller reads the estimate; ``XEL`` ((rows, 13 + EO_SIZE)) logs the estimate and
+    the estimator's outputs beside ``T``, ``YL`` ((n_steps or 0, y size)) the
+    measurements of every step. Without them (None, the default) both stages are left
+    out of the compiled loop and the controller reads the true state.
     """
     nx = L[L_SIZE_OFFSET + L_X]
     nu = L[L_SIZE_OFFSET + L_U]
@@ -422,8 +494,6 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
     ys = B[L[L_YS] : L[L_YS] + L[L_SIZE_OFFSET + L_YS]]
     xe = B[L[L_XE] : L[L_XE] + L[L_SIZE_OFFSET + L_XE]]
     S = B[L[L_SM] : L[L_SM] + SM_SIZE]
-    sensors = int(Q[Q_SENSORS])
-    estimator = int(Q[Q_ESTIMATOR])
     dt = Q[Q_DT]
     ctrl_every = int(Q[Q_CTRL_EVERY])
     delay = int(Q[Q_DELAY])
@@ -434,6 +504,10 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
     reference_at(k0 * dt, Rp, ref)
     if n_log > 0:
         log_stage(0, x, u, ref, flags, k0 * dt, X, U, REF, FLAGS, T)
+        if EP is not None:
+            log_sensing(0, SP, ys, xe, nx, XEL)
+    if SP is not None:
+        o_y, o_xdot, _, _ = sensing_parts(SP, nx)
     j = 1
     # k % ctrl_every and (k + 1 − k0) % log_every kept as counters: an integer division
     # a step is a measurable share of a ~1 µs step
@@ -445,14 +519,25 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
         v_bus = 0.0
         if kc == 0:
             v_bus = reference_stage(t, x, u, Pw, Rp, E, ev, ref)
-        sensors_stage(sensors, t, k, x, ys)
-        truth = estimator_stage(estimator, t, k, x, ys, xe)
+        xc = x
+        if SP is not None:
+            sensors_stage(k, t, x, SP, ys)
+            if YL.shape[0] > 0:
+                for i in range(o_xdot - o_y):
+                    YL[k - k0, i] = ys[o_y + i]
+        if EP is not None:
+            estimator_stage(t, x, SP, EP, ys, xe)
+            xc = xe[ES_SIZE : ES_SIZE + nx]
         if kc == 0:
-            xc = x if truth else xe
             flags = controller_step(xc, ref, C, cs, v_bus, wrench, u_cmd)
             flags = allocation_step(wrench, C, cs, v_bus, u_cmd, flags)
             actuator_stage(t, E, ev, nr, delay, u_cmd, u, u_pending)
         plant_stage(t, k, dt, x, u, P, Pw, W, ws, work)
+        if SP is not None:
+            # the IMU's next input: the derivative RK4 took at the step's end (k4, at
+            # x + dt·k3 under the held inputs), no derivative of its own
+            for i in range(nx):
+                ys[o_xdot + i] = work[3, i]
         t_end = t + dt
         if not is_finite(x):
             status = STATUS_NONFINITE
@@ -488,6 +573,8 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
                           or ((stop or last) and j < n_log)):
             jj = j if j < n_log else n_log - 1
             log_stage(jj, x, u, ref, flags, t_end, X, U, REF, FLAGS, T)
+            if EP is not None:
+                log_sensing(jj, SP, ys, xe, nx, XEL)
             j = jj + 1
         if stop:
             break

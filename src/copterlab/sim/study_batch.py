@@ -52,7 +52,9 @@ def _plan(runs: list) -> BatchPlan:
         Rp=_stack([r.setup.Rp for r in runs]), E=_stack([r.setup.E for r in runs]),
         W=_stack([r.setup.W for r in runs]), G=s0.G.copy(), n_steps=n_steps,
         log_every=LOG_EVERY, n_log=n_log, ov_tgt=empty_i, ov_idx=empty_i, ov_op=empty_i,
-        ov_col=empty_i, ov_val=np.zeros((0, n)), fix_inertia=False)
+        ov_col=empty_i, ov_val=np.zeros((0, n)), fix_inertia=False,
+        SP=None if s0.SP is None else _stack([r.setup.SP for r in runs]),
+        EP=None if s0.EP is None else _stack([r.setup.EP for r in runs]))
 
 
 def _signature(run) -> tuple:
@@ -60,7 +62,7 @@ def _signature(run) -> tuple:
     s = run.setup
     return (s.x0.shape, s.u0.shape, s.cs0.shape, s.P.shape, s.C.shape, s.Rp.shape,
             s.E.shape, s.W.shape, run.n_total, s.dt, tuple(s.L), s.G.tobytes(),
-            s.cs0.tobytes())
+            s.cs0.tobytes(), None if s.SP is None else s.SP.shape)
 
 
 def _groups(runs: dict[int, object]) -> list[list[int]]:
@@ -124,7 +126,8 @@ def evaluate_samples_batched(study, indices: list[int], *, threads: int | None =
                 u0 = nominal_u0
             runs[i] = mission_run(af, mission, controller=study.controller, wind=kw["wind"],
                                   gains=g, design_airframe=design, design_ctrl=ctrl,
-                                  design_trim_inputs=u0)
+                                  design_trim_inputs=u0, sensing=kw.get("sensors"),
+                                  sensor_seed=kw.get("sensor_seed", 0))
             kws[i] = kw
         except CopterlabError as exc:  # a sample that breaks a rule (e.g. negative mass)
             row["exit_status"] = f"invalid sample: {exc}"

@@ -48,6 +48,11 @@ class Study:
     # mass, inertia, LQR model), with the sample's control.* gains; True: redesigned on
     # each sample's airframe (a vehicle re-tuned to its own parameters)
     retune: bool = False
+    # the flight board (copterlab.sim.sensing.resolve_sensing): a profile's name or file and
+    # the estimator (None: ideal sensors, the true state); each sample's sensor noise is
+    # seeded from its wind seed (sensor_seed_of)
+    sensors: str | None = None
+    estimator: str | None = None
 
     @property
     def n_samples(self) -> int:
@@ -161,6 +166,17 @@ def check_study(study: Study) -> None:
         parse_wind_spec(study.wind)
     for k, _ in (*study.vary, *study.grid):
         _resolve(k, af)
+    if study.sensors is not None or study.estimator is not None:
+        from copterlab.sim.sensing import check_mission_sensors, resolve_sensing
+
+        check_mission_sensors(resolve_sensing(study.sensors, study.estimator), study.mission)
+
+
+def sensor_seed_of(wind_seed: int) -> int:
+    """A sample's sensor seed, drawn from its wind seed (itself a function of the study's
+    seed and the sample's index): the sample seed drives both, and the sensor noise is
+    not the turbulence's."""
+    return int(np.random.SeedSequence([int(wind_seed), 0x5E4505]).generate_state(1)[0])
 
 
 def _normalised(study: Study) -> Study:
@@ -180,7 +196,8 @@ def sample_flight(study: Study, values: dict[str, float], wind_seed: int, *, bas
     The flown airframe is the base with the sample's plant ``values``; the controller is
     designed on the nominal (base) airframe, with the sample's ``control.*`` gains, unless
     ``study.retune``, which designs it on the sample's airframe. ``base``, ``gains`` (the
-    base's) and ``mission`` may be passed when already loaded. Evaluation and
+    base's) and ``mission`` may be passed when already loaded; with ``study.sensors`` the
+    keywords add ``sensors`` (the resolved board) and ``sensor_seed``. Evaluation and
     ``fly --replay`` both call this, so a replay flies exactly the row's flight.
     """
     from copterlab.airframe import load_airframe
@@ -193,8 +210,16 @@ def sample_flight(study: Study, values: dict[str, float], wind_seed: int, *, bas
     af, g = apply_parameters(base, gains, values)
     wind0 = parse_wind_spec(study.wind) if study.wind is not None else mission.wind
     wind = None if wind0 is None else dataclasses.replace(wind0, seed=wind_seed)
-    return {"airframe": af, "controller": study.controller,
-            "design_airframe": af if study.retune else base, "gains": g, "wind": wind}
+    kw = {"airframe": af, "controller": study.controller,
+          "design_airframe": af if study.retune else base, "gains": g, "wind": wind}
+    if study.sensors is not None or study.estimator is not None:
+        from copterlab.sim.sensing import resolve_sensing
+
+        sensing = resolve_sensing(study.sensors, study.estimator)
+        if sensing is not None:
+            kw["sensors"] = sensing
+            kw["sensor_seed"] = sensor_seed_of(wind_seed)
+    return kw
 
 
 def study_from_dict(d: dict) -> Study:

@@ -1,0 +1,197 @@
+"""The flight board a closed loop flies on: a sensor profile and an estimator (layer 8).
+
+:func:`resolve_sensing` turns what a user asks for (``--sensors NAME|FILE``,
+``--estimator KIND``) into a :class:`Sensing`, checked before anything is compiled;
+``ideal`` with ``truth`` is None, the loop without its sensor stages (today's runs bit
+for bit). :meth:`Sensing.pack` builds the loop's ``SP``/``EP`` arrays for one run
+(:func:`copterlab.sim.closed_loop.loop_setup`) and :meth:`Sensing.pack_seeds` a batch's
+(one sensor suite a vehicle, its own seed). :func:`check_mission_sensors` rejects a
+board that cannot fly a mission (no position or height sensor).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from copterlab.errors import InputError
+from copterlab.estimation.layout import KINDS, pack_estimator
+from copterlab.sensors.pack import sensors_for_airframe
+from copterlab.sensors.profile import SensorProfile, load_profile
+
+# the estimator a board flies when none is named (docs/sensors.md)
+DEFAULT_ESTIMATOR = {"ideal": "truth", "pixhawk": "ekf", "pixhawk-lidar": "ekf",
+                     "kk2": "complementary", "kk": "complementary"}
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """A sensor profile and the estimator kind (``truth``, ``complementary``, ``ekf``)."""
+
+    profile: SensorProfile
+    estimator: str
+
+    @property
+    def name(self) -> str:
+        """The profile's name."""
+        return self.profile.name
+
+    def pack(self, airframe, *, dt: float, seed: int = 0,
+             duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The loop's (SP, EP) for one run of ``airframe`` at step ``dt`` (sensor noise
+        from ``seed``). Raises SensorError/InputError for a rule the run breaks."""
+        SP = sensors_for_airframe(self.profile, airframe, dt=dt, seed=seed,
+                                  duration_s=duration_s)
+        return SP, pack_estimator(self.estimator, SP, self.profile)
+
+    def pack_seeds(self, airframe, seeds, *, dt: float,
+                   duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """A batch's ``[slot, vehicle]`` sensor suites, one a seed (vehicle ``i`` flies
+        ``seeds[i]``), and its shared estimator (one column)."""
+        seeds = [int(s) for s in seeds]
+        SP0, EP = self.pack(airframe, dt=dt, seed=seeds[0] if seeds else 0,
+                            duration_s=duration_s)
+        cols = [SP0] + [self.pack(airframe, dt=dt, seed=s, duration_s=duration_s)[0]
+                        for s in seeds[1:]]
+        return np.ascontiguousarray(np.stack(cols, axis=1)), EP.reshape(-1, 1).copy()
+
+    def describe(self) -> dict:
+        """JSON-ready: the profile, its sensors and the estimator."""
+        return {"sensors": self.profile.name, "fitted": list(self.profile.sensors),
+                "estimator": self.estimator}
+
+
+def default_estimator(profile: SensorProfile) -> str:
+    """The estimator a profile flies by default: the shipped profiles' from
+    :data:`DEFAULT_ESTIMATOR`; a file's: ``ekf`` with an IMU and a GPS, ``complementary``
+    with a gyro, else ``truth``."""
+    if profile.file is None and profile.name in DEFAULT_ESTIMATOR:
+        return DEFAULT_ESTIMATOR[profile.name]
+    if profile.ideal:
+        return "truth"
+    fitted = set(profile.sensors)
+    if {"gyro", "accel", "gps"} <= fitted:
+        return "ekf"
+    return "complementary" if "gyro" in fitted else "truth"
+
+
+def resolve_sensing(sensors: str | Path | SensorProfile | None = None,
+                    estimator: str | None = None) -> Sensing | None:
+    """The board of a run: ``sensors`` a shipped profile's name, a TOML file or a
+    profile (None: ``ideal``), ``estimator`` a kind of
+    :data:`copterlab.estimation.KINDS` (None: the profile's default). Returns None for
+    ``ideal`` + ``truth`` (the loop reads the true state). Raises SensorError/InputError
+    (an unknown profile lists the shipped ones)."""
+    if estimator is not None and estimator not in KINDS:
+        raise InputError(f"--estimator: unknown estimator {estimator!r} (one of "
+                         f"{', '.join(KINDS)})")
+    if sensors is None:
+        sensors = "ideal"
+    profile = sensors if isinstance(sensors, SensorProfile) else load_profile(sensors)
+    kind = default_estimator(profile) if estimator is None else estimator
+    if profile.ideal and kind == "truth":
+        return None
+    if kind == "ekf":
+        fitted = set(profile.sensors)
+        if not {"gyro", "accel"} <= fitted:
+            raise InputError(f"--estimator ekf: the EKF needs a gyro and an accelerometer "
+                             f"(sensors {profile.name!r} have {', '.join(sorted(fitted))})")
+    return Sensing(profile, kind)
+
+
+def missing_for_position(sensing: Sensing | None) -> list[str]:
+    """What a position mission needs that the board does not give the estimator: a
+    horizontal position (GPS) and a height (barometer or rangefinder), and an attitude
+    reference (an accelerometer). Empty: it can fly one (truth reads everything)."""
+    if sensing is None or sensing.estimator == "truth":
+        return []
+    fitted = set(sensing.profile.sensors)
+    missing = []
+    if "accel" not in fitted:
+        missing.append("an accelerometer (attitude)")
+    if "gps" not in fitted:
+        missing.append("a GPS (position)")
+    if not fitted & {"baro", "rangefinder", "gps"}:
+        missing.append("a barometer or rangefinder (height)")
+    return missing
+
+
+def check_mission_sensors(sensing: Sensing | None, mission_name: str) -> None:
+    """InputError (one line) when the board cannot fly a position mission."""
+    missing = missing_for_position(sensing)
+    if missing:
+        raise InputError(f"--sensors {sensing.name}: mission {mission_name!r} needs position "
+                         f"and height, and the board has no {' and no '.join(missing)} "
+                         "(attitude and rate steps, margins and tuning work)")
+
+
+def estimate_columns(XE: np.ndarray) -> dict[str, np.ndarray]:
+    """The log's estimator columns (:mod:`copterlab.logschema`: ``est_*``, ``sd_*``,
+    ``innov_*``, ``test_*``) from the loop's estimate log ``XE`` (rows of
+    [xe (13) | eo], :func:`copterlab.sim.closed_loop.closed_loop_run`)."""
+    from copterlab import logschema as ls
+    from copterlab.estimation.layout import EO_INNOV, EO_SD, EO_TEST, N_ERR, N_MG, XE_SIZE
+    from copterlab.frames import quats_to_euler
+
+    XE = np.asarray(XE, dtype=float)
+    eo = XE[:, XE_SIZE:]
+    eul = quats_to_euler(np.ascontiguousarray(XE[:, 6:10]))
+    cols: dict[str, np.ndarray] = {}
+    for names, block in ((ls.EST_POS_NED, XE[:, 0:3]), (ls.EST_VEL_NED, XE[:, 3:6]),
+                         (ls.EST_EULER, eul), (ls.EST_RATES_B, XE[:, 10:13]),
+                         (ls.EST_SD, eo[:, EO_SD : EO_SD + N_ERR]),
+                         (ls.INNOVATION, eo[:, EO_INNOV : EO_INNOV + 9]),
+                         (ls.TEST_RATIO, eo[:, EO_TEST : EO_TEST + N_MG])):
+        for i, n in enumerate(names):
+            cols[n] = np.ascontiguousarray(block[:, i])
+    return cols
+
+
+# the measurement slots a sensor's sample table holds: (name, first slot, width), its
+# new-sample flag and time-of-validity slots (copterlab.sensors.pack Y_*)
+def _sample_fields(nr: int) -> dict:
+    from copterlab.sensors import pack as sp
+
+    return {
+        "imu": (sp.S_IMU, sp.Y_IMU_NEW, sp.Y_IMU_T,
+                [("gyro_x_rad_s", sp.Y_GYRO), ("gyro_y_rad_s", sp.Y_GYRO + 1),
+                 ("gyro_z_rad_s", sp.Y_GYRO + 2), ("accel_x_m_s2", sp.Y_ACCEL),
+                 ("accel_y_m_s2", sp.Y_ACCEL + 1), ("accel_z_m_s2", sp.Y_ACCEL + 2)]),
+        "baro": (sp.S_BARO, sp.Y_BARO_NEW, sp.Y_BARO_T, [("height_m", sp.Y_BARO_H)]),
+        "gps": (sp.S_GPS, sp.Y_GPS_NEW, sp.Y_GPS_T,
+                [("pos_n_m", sp.Y_GPS_POS), ("pos_e_m", sp.Y_GPS_POS + 1),
+                 ("pos_d_m", sp.Y_GPS_POS + 2), ("vel_n_m_s", sp.Y_GPS_VEL),
+                 ("vel_e_m_s", sp.Y_GPS_VEL + 1), ("vel_d_m_s", sp.Y_GPS_VEL + 2),
+                 ("fix", sp.Y_GPS_FIX)]),
+        "mag": (sp.S_MAG, sp.Y_MAG_NEW, sp.Y_MAG_T,
+                [("mag_x_t", sp.Y_MAG), ("mag_y_t", sp.Y_MAG + 1), ("mag_z_t", sp.Y_MAG + 2)]),
+        "rangefinder": (sp.S_RANGE, sp.Y_RANGE_NEW, sp.Y_RANGE_T,
+                        [("range_m", sp.Y_RANGE), ("valid", sp.Y_RANGE_VALID)]),
+        "esc": (sp.S_ESC, sp.Y_ESC_NEW, sp.Y_ESC_T,
+                [(f"rotor{n + 1}_rad_s", sp.Y_ESC + n) for n in range(nr)]),
+    }
+
+
+def sensor_sample_tables(SP: np.ndarray, chunks: list, dt: float) -> dict[str, dict]:
+    """Every sample each fitted sensor took, at its own rate, from the loop's per-step
+    measurement logs ``chunks`` ((k0, rows) pairs): sensor → {column: array}, with
+    ``time_s`` (the physics step it arrived on) and ``valid_time_s`` (its time of
+    validity: earlier than ``time_s`` by the GPS's latency)."""
+    from copterlab.sensors.pack import SP_NR, SP_ON
+
+    if not chunks:
+        return {}
+    Y = np.concatenate([c[1] for c in chunks])
+    k = np.concatenate([c[0] + np.arange(c[1].shape[0]) for c in chunks])
+    out = {}
+    for name, (s, new, tv, fields) in _sample_fields(int(SP[SP_NR])).items():
+        if SP[SP_ON + s] <= 0.0:
+            continue
+        rows = Y[:, new] > 0.0
+        tab = {"time_s": k[rows] * dt, "valid_time_s": Y[rows, tv]}
+        for col, slot in fields:
+            tab[col] = Y[rows, slot]
+        out[name] = tab
+    return out
