@@ -20,6 +20,12 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="Print only JSON on stdout
 AirframeOpt = Annotated[str, typer.Option("--airframe", help="Preset name or TOML file.")]
 AirframeArg = Annotated[str, typer.Argument(help="Preset name or path to a TOML file.")]
 ForceOpt = Annotated[bool, typer.Option(help="Replace an existing --out folder.")]
+SensorsOpt = Annotated[str | None, typer.Option(
+    "--sensors", help="Flight board: ideal (default), pixhawk, pixhawk-lidar, kk2, kk, or a "
+                      "sensor profile TOML file (docs/sensors.md).")]
+EstimatorOpt = Annotated[str | None, typer.Option(
+    "--estimator", help="truth, complementary or ekf (default: the board's: pixhawk ekf, "
+                        "kk2 and kk complementary, ideal truth).")]
 
 
 def group(help_text: str | None = None) -> typer.Typer:

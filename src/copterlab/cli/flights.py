@@ -10,8 +10,10 @@ import typer
 from copterlab.cli.common import (
     AirframeArg,
     AirframeOpt,
+    EstimatorOpt,
     ForceOpt,
     JsonOpt,
+    SensorsOpt,
     console,
     emit_json,
     err,
@@ -80,6 +82,13 @@ def fly_cmd(
     ] = None,
     gains: Annotated[Path | None, typer.Option(
         help="Cascade gains TOML file (pid; default: the airframe's).")] = None,
+    sensors: SensorsOpt = None,
+    estimator: EstimatorOpt = None,
+    sensor_seed: Annotated[int | None, typer.Option(
+        help="Sensor noise seed (default: --seed, else 0).")] = None,
+    log_sensors: Annotated[bool, typer.Option(
+        "--log-sensors", help="Write every sensor sample (sensors/<sensor>.parquet).")
+    ] = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Fly a mission and check its requirements."""
@@ -89,7 +98,8 @@ def fly_cmd(
 
         kw = dict(mission=mission, airframe=airframe, controller=controller, wind=wind,
                   seed=seed, out=out, force=force, plots=not no_plots, replay=replay,
-                  gains=gains)
+                  gains=gains, sensors=sensors, estimator=estimator, sensor_seed=sensor_seed,
+                  log_sensors=log_sensors)
         from rich.progress import BarColumn, TextColumn, TimeRemainingColumn
 
         with progress_bar(TextColumn("{task.description}"), BarColumn(),

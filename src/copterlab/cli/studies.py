@@ -9,7 +9,9 @@ import typer
 
 from copterlab.cli.common import (
     AirframeOpt,
+    EstimatorOpt,
     JsonOpt,
+    SensorsOpt,
     console,
     emit_json,
     group,
@@ -79,9 +81,11 @@ def montecarlo_cmd(
     resume: Annotated[bool, typer.Option(help="Continue an interrupted study in --out.")
                       ] = False,
     retune: RetuneOpt = False,
+    sensors: SensorsOpt = None,
+    estimator: EstimatorOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Monte Carlo over parameter variations."""
+    """Monte Carlo over parameter variations (and, with --sensors, sensor noise)."""
 
     def body() -> int:
         from copterlab.tasks.studies import montecarlo
@@ -89,7 +93,7 @@ def montecarlo_cmd(
         return _run_study(montecarlo, as_json, "montecarlo", mission=mission,
                           airframe=airframe, n=n, vary=vary, controller=controller,
                           wind=wind, seed=seed, out=out, chunk=chunk, scheduler=scheduler,
-                          resume=resume, retune=retune)
+                          resume=resume, retune=retune, sensors=sensors, estimator=estimator)
 
     run_command(body)
 
@@ -109,6 +113,8 @@ def sweep_cmd(
     resume: Annotated[bool, typer.Option(help="Continue an interrupted sweep in --out.")
                       ] = False,
     retune: RetuneOpt = False,
+    sensors: SensorsOpt = None,
+    estimator: EstimatorOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Full-factorial parameter sweep of a mission."""
@@ -118,6 +124,7 @@ def sweep_cmd(
 
         return _run_study(sweep, as_json, "sweep", mission=mission, airframe=airframe, grid=grid,
                           controller=controller, wind=wind, seed=seed, out=out, chunk=chunk,
-                          scheduler=scheduler, resume=resume, retune=retune)
+                          scheduler=scheduler, resume=resume, retune=retune, sensors=sensors,
+                          estimator=estimator)
 
     run_command(body)

@@ -71,6 +71,8 @@ class FlightResult:
     events: dict
     info: dict = field(default_factory=dict)
     compile_s: float = 0.0  # of wall_time_s, spent compiling kernels (0 on a warm cache)
+    # with log_sensors: every sensor sample, sensor -> {column: array} at its own rate
+    sensor_samples: dict | None = None
 
     @property
     def flight_wall_s(self) -> float:
@@ -292,13 +294,15 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     profile's default) give the flight board the controller flies on, its noise drawn
     from ``sensor_seed``; the requirements are judged on the true state, and the log adds
     the estimate, its 1σ, the innovations and the test ratios. ``log_sensors`` keeps
-    every sensor sample (``info["sensor_samples"]``: per sensor, a dict of columns at its
-    own rate; :func:`copterlab.sim.sensing.sensor_sample_tables`).
+    every sensor sample (the result's ``sensor_samples``: per sensor, a dict of columns at
+    its own rate; :func:`copterlab.sim.sensing.sensor_sample_tables`).
     """
     from copterlab.sim.sensing import Sensing, resolve_sensing
 
-    sensing = sensors if isinstance(sensors, Sensing) or sensors is None and estimator is None \
-        else resolve_sensing(sensors, estimator)
+    if isinstance(sensors, Sensing) or (sensors is None and estimator is None):
+        sensing = sensors
+    else:
+        sensing = resolve_sensing(sensors, estimator)
     limits = GuardLimits(crash_speed_m_s, flyaway_distance_m, max_tilt_rad, overspeed_factor)
     t_wall = time.perf_counter()
     with watch_compiles() as watch:
@@ -377,13 +381,14 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
                 "guard": tripped, "guard_limits": limits.to_dict()}
         if sensing is not None:
             info["sensing"] = {**sensing.describe(), "seed": int(sensor_seed)}
-            if log_sensors:
-                from copterlab.sim.sensing import sensor_sample_tables
+        tables = None
+        if sensing is not None and log_sensors:
+            from copterlab.sim.sensing import sensor_sample_tables
 
-                info["sensor_samples"] = sensor_sample_tables(setup.SP, samples, dt)
+            tables = sensor_sample_tables(setup.SP, samples, dt)
     return FlightResult(res, mission, compiled, reqs, status, passed, float(t[-1]),
                         flight_time, time.perf_counter() - t_wall, ev, info,
-                        compile_s=watch.seconds)
+                        compile_s=watch.seconds, sensor_samples=tables)
 
 
 def _drop_first(out):

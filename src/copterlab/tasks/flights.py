@@ -103,13 +103,16 @@ def _replayed_sample(replay: str):
     study, vals, wseed = replay_values(Path(rdir), int(idx))
     m = load_mission(study.mission)
     kw = sample_flight(study, vals, wseed, mission=m)
-    return m, kw["airframe"], kw["gains"], kw["controller"], kw["wind"], kw["design_airframe"]
+    board = {k: kw[k] for k in ("sensors", "sensor_seed") if k in kw}
+    return (m, kw["airframe"], kw["gains"], kw["controller"], kw["wind"], kw["design_airframe"],
+            board)
 
 
 def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str = "pid",
         wind: str | None = None, seed: int | None = None, out: Path | None = None,
         force: bool = False, plots: bool = True, replay: str | None = None,
-        gains: Path | None = None,
+        gains: Path | None = None, sensors: str | None = None, estimator: str | None = None,
+        sensor_seed: int | None = None, log_sensors: bool = False,
         progress: Callable[[float, float, str], None] | None = None):
     """Fly ``mission`` on ``airframe`` and write its run folder (default
     runs/<mission>-<airframe>-<timestamp>): log.csv, log.parquet (with pyarrow),
@@ -118,7 +121,11 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
     ``wind`` is a wind SPEC (:func:`copterlab.missions.parse_wind_spec`), ``seed`` the
     turbulence seed; ``gains`` a cascade gains file (pid) instead of the airframe's;
     ``replay`` ("STUDY_DIR:INDEX") flies one sample of a Monte Carlo or sweep again
-    instead. ``progress(done_s, total_s, label)`` follows the flight.
+    instead. ``sensors``/``estimator``: the flight board
+    (:func:`copterlab.sim.sensing.resolve_sensing`), its noise from ``sensor_seed``
+    (default: ``seed``, else 0); ``log_sensors`` also writes every sensor sample, one
+    Parquet file a sensor (``sensors/<sensor>.parquet``). ``progress(done_s, total_s,
+    label)`` follows the flight.
     Returns (FlightResult, the summary as written, the run folder)."""
     import dataclasses
     import time as _time
@@ -126,9 +133,15 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
     from copterlab.airframe import load_airframe
     from copterlab.io import check_writable_parent, prepare_out, save_result, stage
     from copterlab.missions import load_mission, parse_wind_spec
+    from copterlab.sim.sensing import check_mission_sensors, resolve_sensing
     from copterlab.tasks.design import check_controller
 
     check_controller(controller)
+    sensing = resolve_sensing(sensors, estimator)
+    if log_sensors and sensing is None:
+        from copterlab.errors import InputError
+
+        raise InputError("--log-sensors: needs --sensors (the ideal board has no samples)")
     gains_file, gains = gains, None
     ctrl_kind = controller
     design = None
@@ -140,7 +153,9 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
         if controller != "pid":
             raise InputError("--gains: a gains file is for the pid cascade")
     if replay is not None:
-        m, a, gains, ctrl_kind, w, design = _replayed_sample(replay)
+        m, a, gains, ctrl_kind, w, design, rkw = _replayed_sample(replay)
+        if rkw:
+            sensing, sensor_seed = rkw["sensors"], rkw["sensor_seed"]
     else:
         m = load_mission(mission)
         a = load_airframe(airframe)
@@ -154,6 +169,9 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
             w = m.wind
         if w is not None:
             w = dataclasses.replace(w, seed=seed)
+    check_mission_sensors(sensing, m.name)
+    if sensor_seed is None:
+        sensor_seed = 0 if seed is None else int(seed)
     run_dir = out if out is not None else Path("runs") / (
         f"{m.name}-{a.name}-{_time.strftime('%Y%m%d-%H%M%S')}")
     prepare_out(run_dir, force)
@@ -162,12 +180,19 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
 
     with compile_aware_progress(progress, f"flying {m.name} on {a.name}") as step:
         flight = fly_mission(a, m, controller=ctrl_kind, wind=w, gains=gains,
-                             design_airframe=design, progress=step)
+                             design_airframe=design, progress=step, sensors=sensing,
+                             sensor_seed=sensor_seed, log_sensors=log_sensors)
     summary = flight.summary()
     summary["run_dir"] = str(run_dir)
 
     def write(folder: Path) -> None:
         save_result(flight.result, folder, summary=summary, parquet=True)
+        if flight.sensor_samples:
+            from copterlab.io.logfile import write_parquet
+
+            (folder / "sensors").mkdir()
+            for name, cols in flight.sensor_samples.items():
+                write_parquet(cols, folder / "sensors" / f"{name}.parquet")
         from copterlab.io.rundir import dumps_json
         from copterlab.io.ulog_export import run_ulog
 

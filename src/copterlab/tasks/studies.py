@@ -45,15 +45,19 @@ def montecarlo(*, mission: str, airframe: str = "tricopter", n: int = 100,
                vary: list[str] | None = None, controller: str = "pid",
                wind: str | None = None, seed: int = 0, out: Path | None = None,
                chunk: int = 25, scheduler: str | None = None, resume: bool = False,
-               retune: bool = False,
+               retune: bool = False, sensors: str | None = None,
+               estimator: str | None = None,
                progress: Callable[[int, int], None] | None = None) -> tuple[object, dict]:
     """Monte Carlo over parameter variations (``vary``: KEY=SPEC items); ``retune``
-    redesigns the controller on each sample's airframe (default: the nominal one's).
+    redesigns the controller on each sample's airframe (default: the nominal one's);
+    ``sensors``/``estimator`` the flight board, each sample's sensor noise seeded from
+    its own seed (:func:`copterlab.sim.sweep.sensor_seed_of`).
     Returns (the Study, its summary)."""
     from copterlab.sim.sweep import Study, parse_vary
 
     study = Study(airframe=airframe, mission=mission, controller=controller, wind=wind,
-                  seed=seed, vary=parse_vary(vary or []), n=n, retune=retune)
+                  seed=seed, vary=parse_vary(vary or []), n=n, retune=retune,
+                  sensors=sensors, estimator=estimator)
     return study, run_study_folder(study=study, kind="montecarlo", out=out, chunk=chunk,
                                    resume=resume, scheduler=scheduler, progress=progress)
 
@@ -61,10 +65,11 @@ def montecarlo(*, mission: str, airframe: str = "tricopter", n: int = 100,
 def sweep(*, mission: str, airframe: str = "tricopter", grid: list[str] | None = None,
           controller: str = "pid", wind: str | None = None, seed: int = 0,
           out: Path | None = None, chunk: int = 25, scheduler: str | None = None,
-          resume: bool = False, retune: bool = False,
+          resume: bool = False, retune: bool = False, sensors: str | None = None,
+          estimator: str | None = None,
           progress: Callable[[int, int], None] | None = None) -> tuple[object, dict]:
-    """Full-factorial sweep (``grid``: KEY=a:b:n items); ``retune`` as for
-    :func:`montecarlo`. Returns (the Study, its summary)."""
+    """Full-factorial sweep (``grid``: KEY=a:b:n items); ``retune``, ``sensors`` and
+    ``estimator`` as for :func:`montecarlo`. Returns (the Study, its summary)."""
     from copterlab.errors import InputError
     from copterlab.sim.sweep import Study, parse_grid
 
@@ -72,6 +77,6 @@ def sweep(*, mission: str, airframe: str = "tricopter", grid: list[str] | None =
     if not g:
         raise InputError("--grid: give at least one KEY=a:b:n")
     study = Study(airframe=airframe, mission=mission, controller=controller, wind=wind,
-                  seed=seed, grid=g, retune=retune)
+                  seed=seed, grid=g, retune=retune, sensors=sensors, estimator=estimator)
     return study, run_study_folder(study=study, kind="sweep", out=out, chunk=chunk,
                                    resume=resume, scheduler=scheduler, progress=progress)

@@ -1,0 +1,162 @@
+"""The sensors and estimators in the closed loop: the controller flies on the estimate.
+
+Physics and behaviour, not numbers recorded from a run: a hover on the pixhawk board
+holds its true position within the GPS's own error; with only errors the EKF models,
+the estimate stays inside its 3σ; a batched vehicle equals its single run and a chunked
+run its whole one, with the sensor noise; a board without position sensors is refused
+before anything is compiled.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from copterlab import logschema as ls
+from copterlab.airframe import load_airframe
+from copterlab.errors import InputError
+from copterlab.missions import load_mission
+from copterlab.sensors import profile_from_dict
+from copterlab.sim.sensing import resolve_sensing
+
+# only errors the EKF models (tests/validation/test_estimation.py's MODELLED)
+MODELLED = {
+    "name": "modelled",
+    "imu": {"rate_hz": 1000,
+            "gyro": {"noise_density_rad_s_rthz": 8.7e-5, "random_walk_rad_s_rts": 2e-5,
+                     "turn_on_bias_rad_s": 2e-3},
+            "accel": {"noise_density_m_s2_rthz": 3.9e-3, "random_walk_m_s2_rts": 2e-4,
+                      "turn_on_bias_m_s2": 0.05}},
+    "gps": {"rate_hz": 5, "latency_s": 0.1, "pos_noise_m": [0.5, 1.0],
+            "vel_noise_m_s": [0.1, 0.2]},
+    "baro": {"rate_hz": 50, "noise_m": 0.3},
+}
+
+
+@pytest.fixture(scope="module")
+def tricopter():
+    return load_airframe("tricopter")
+
+
+@pytest.fixture(scope="module")
+def hover_pixhawk(tricopter):
+    from copterlab.sim.flight import fly_mission
+
+    return fly_mission(tricopter, load_mission("hover"), sensors="pixhawk", sensor_seed=1)
+
+
+def test_hover_on_pixhawk_holds_the_true_position_within_the_gps_error(hover_pixhawk):
+    """The controller holds the *estimate* on the reference, so the true position is off
+    by what the estimate is off: the GPS's error (white 0.7 m and a 2 m wander per
+    horizontal axis, docs/sensors.md) — within 3σ of it, never a fly-away; and not
+    exactly on the reference, as the ideal board is."""
+    f = hover_pixhawk
+    assert f.exit_status in ("completed", "failed requirements")
+    c = f.result.columns()
+    t = c[ls.TIME]
+    late = t > 30.0
+    sigma_h = math.hypot(0.7, 2.0)
+    for k, ax in enumerate("ne"):
+        err = c[ls.POS_NED[k]][late] - c[ls.REFERENCE[k]][late]
+        assert np.max(np.abs(err)) < 3.0 * sigma_h, ax
+    # the estimate is held on the reference far tighter than the truth is
+    e_est = np.hypot(c[ls.EST_POS_NED[0]][late] - c[ls.REFERENCE[0]][late],
+                     c[ls.EST_POS_NED[1]][late] - c[ls.REFERENCE[1]][late])
+    e_true = np.hypot(c[ls.POS_NED[0]][late] - c[ls.REFERENCE[0]][late],
+                      c[ls.POS_NED[1]][late] - c[ls.REFERENCE[1]][late])
+    assert np.median(e_est) < np.median(e_true)
+    assert np.median(e_true) > 0.05
+    assert f.info["sensing"]["estimator"] == "ekf"
+
+
+def test_the_log_keeps_truth_estimate_sigma_innovations_and_test_ratios(hover_pixhawk):
+    c = hover_pixhawk.result.columns()
+    for names in (ls.EST_POS_NED, ls.EST_EULER, ls.EST_SD, ls.INNOVATION, ls.TEST_RATIO):
+        for n in names:
+            assert n in c and c[n].shape == c[ls.TIME].shape, n
+    late = c[ls.TIME] > 10.0
+    # the GPS has fused: a position σ of the order of the assumed GPS σ (≥ PX4's 0.5 m
+    # floor over the 15 s of fixes it averages), the test ratios below the gate
+    assert 0.05 < np.median(c["sd_pos_n_m"][late]) < 2.2
+    assert np.median(c["test_gps_pos"][late]) < 1.0
+    assert np.any(c["innov_gps_pos_n_m"][late] != 0.0)
+
+
+def test_estimate_stays_inside_its_3_sigma_with_only_modelled_errors(tricopter):
+    from copterlab.sim.flight import fly_mission
+
+    p = profile_from_dict(MODELLED)
+    f = fly_mission(tricopter, load_mission("path"), sensors=p, estimator="ekf",
+                    sensor_seed=7, log_every=10)
+    c = f.result.columns()
+    late = c[ls.TIME] > 10.0
+    for k in range(3):
+        e = c[ls.EST_POS_NED[k]][late] - c[ls.POS_NED[k]][late]
+        sd = c[ls.EST_SD[k]][late]
+        assert np.mean(np.abs(e) <= 3.0 * sd) > 0.95, k
+        ev = c[ls.EST_VEL_NED[k]][late] - c[ls.VEL_NED[k]][late]
+        assert np.mean(np.abs(ev) <= 3.0 * c[ls.EST_SD[3 + k]][late] + 0.01) > 0.95, k
+
+
+def _setup(tricopter, profile="pixhawk", seed=3):
+    from copterlab.sim.flight import mission_run
+
+    return mission_run(tricopter, load_mission("path"), sensing=resolve_sensing(profile),
+                       sensor_seed=seed).setup
+
+
+def test_a_chunked_run_equals_the_whole_with_sensors(tricopter):
+    from copterlab.sim.closed_loop import closed_loop_run, new_bundle
+
+    s = _setup(tricopter)
+    whole = new_bundle(s)
+    a = closed_loop_run(s, whole, 0, 3000, 10).valid()
+    parts = new_bundle(s)
+    b1 = closed_loop_run(s, parts, 0, 1234, 10).valid()
+    b2 = closed_loop_run(s, parts, 1234, 3000 - 1234, 10).valid()
+    assert np.array_equal(whole.data, parts.data)
+    assert np.array_equal(a.states[-1], b2.states[-1])
+    assert np.array_equal(a.estimate[-1], b2.estimate[-1])
+    assert b1.status == 0
+
+
+def test_a_batched_vehicle_equals_its_single_run_with_sensors(tricopter):
+    from copterlab.sim.batch import plan_batch, run_plan, vehicle_arrays
+    from copterlab.sim.closed_loop import closed_loop_run, new_bundle
+
+    plan = plan_batch(tricopter, "path", n=3, duration_s=4.0,
+                      sensing=resolve_sensing("pixhawk"), sensor_seeds=[5, 6, 7])
+    res = run_plan(plan, threads=1)
+    for i in (0, 2):
+        s = vehicle_arrays(plan, i)
+        b = new_bundle(s)
+        closed_loop_run(s, b, 0, plan.n_steps, 10)
+        # the summary is folded in by the batch only; the rest of the bundle is the same
+        o = int(plan.L[13])
+        assert np.array_equal(b.data[:o], res.bundles[:o, i])
+    # per-vehicle seeds: different noise, different flights
+    assert not np.array_equal(res.x_end[0], res.x_end[1])
+
+
+def test_a_board_without_position_sensors_cannot_fly_a_mission(tricopter):
+    from copterlab.sim.flight import mission_run
+
+    for board, what in (("kk", "accelerometer"), ("kk2", "GPS")):
+        with pytest.raises(InputError, match=what):
+            mission_run(tricopter, load_mission("hover"), sensing=resolve_sensing(board))
+
+
+def test_resolving_a_board():
+    assert resolve_sensing(None) is None
+    assert resolve_sensing("ideal") is None
+    assert resolve_sensing("ideal", "ekf").estimator == "ekf"
+    assert resolve_sensing("pixhawk").estimator == "ekf"
+    assert resolve_sensing("kk2").estimator == "complementary"
+    with pytest.raises(InputError, match="pixhawk"):
+        resolve_sensing("pixhawq")
+    with pytest.raises(InputError, match="one of"):
+        resolve_sensing("pixhawk", "kalman")
+    with pytest.raises(InputError, match="accelerometer"):
+        resolve_sensing("kk", "ekf")
