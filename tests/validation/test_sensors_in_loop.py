@@ -160,3 +160,30 @@ def test_resolving_a_board():
         resolve_sensing("pixhawk", "kalman")
     with pytest.raises(InputError, match="accelerometer"):
         resolve_sensing("kk", "ekf")
+
+
+def _cli(*args: str, cwd=None):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "copterlab", *args], capture_output=True,
+                          text=True, timeout=600, cwd=cwd)
+
+
+@pytest.mark.parametrize("args, words", [
+    (("fly", "hover", "--sensors", "kk"), ("kk", "accelerometer", "GPS")),
+    (("fly", "path", "--sensors", "kk2"), ("kk2", "GPS (position)")),
+    (("fly", "hover", "--sensors", "nope"), ("ideal", "kk2", "pixhawk-lidar")),
+    (("fly", "hover", "--sensors", "pixhawk", "--estimator", "kalman"), ("truth", "ekf")),
+    (("fly", "hover", "--log-sensors"), ("--log-sensors",)),
+    (("montecarlo", "path", "--n", "2", "--sensors", "kk2"), ("GPS",)),
+])
+def test_bad_sensor_options_are_one_line_and_exit_2(tmp_path, args, words):
+    r = _cli(*args, "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    for w in words:
+        assert w in lines[0]
+    assert not (tmp_path / "out").exists()

@@ -137,7 +137,7 @@ L_FLAGS = 8  # 1: the allocation's saturation flags of the last controller sampl
 L_WS = 9  # wind state (WS_SIZE)
 L_CS = 10  # controller state (n_cs)
 L_YS = 11  # sensors: [ss | y | xdot] (n_ys; 0 without a sensor suite)
-L_XE = 12  # estimator: [es | xc | eo] (n_xe; 0 without a sensor suite)
+L_XE = 12  # estimator: [es | xc | eo | origin] (n_xe; 0 without a sensor suite)
 L_SM = 13  # summary (SM_SIZE)
 L_N_SLOTS = 14  # offsets above; then the sizes of the same parts, then the total
 L_SIZE_OFFSET = L_N_SLOTS
@@ -150,7 +150,7 @@ BUNDLE_PARTS = ("x", "u", "u_pending", "u_cmd", "ref", "wrench", "events", "guar
 
 def sensing_sizes(SP: np.ndarray | None, n_x: int) -> tuple[int, int]:
     """The sizes (n_ys, n_xe) of a bundle's sensor part [ss | y | xdot] and estimator part
-    [es | xc | eo] for the sensor suite ``SP`` (None: no sensors, (0, 0)); the stages
+    [es | xc | eo | origin (3)] for the sensor suite ``SP`` (None: no sensors, (0, 0)); the stages
     split them (:func:`copterlab.sim.stages.sensing_parts`)."""
     if SP is None:
         return 0, 0
@@ -158,7 +158,7 @@ def sensing_sizes(SP: np.ndarray | None, n_x: int) -> tuple[int, int]:
     from copterlab.sensors.pack import layout
 
     lay = layout(SP)
-    return lay.ss_size + lay.y_size + n_x, ES_SIZE + n_x + EO_SIZE
+    return lay.ss_size + lay.y_size + n_x, ES_SIZE + n_x + EO_SIZE + 3
 
 
 def bundle_layout(n_x: int, n_u: int, n_cs: int, n_ys: int = 0, n_xe: int = 0) -> np.ndarray:

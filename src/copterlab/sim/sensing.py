@@ -110,11 +110,11 @@ def missing_for_position(sensing: Sensing | None) -> list[str]:
     fitted = set(sensing.profile.sensors)
     missing = []
     if "accel" not in fitted:
-        missing.append("an accelerometer (attitude)")
+        missing.append("accelerometer (attitude)")
     if "gps" not in fitted:
-        missing.append("a GPS (position)")
+        missing.append("GPS (position)")
     if not fitted & {"baro", "rangefinder", "gps"}:
-        missing.append("a barometer or rangefinder (height)")
+        missing.append("barometer or rangefinder (height)")
     return missing
 
 

@@ -50,14 +50,24 @@ from copterlab.dynamics import (
     state_of_charge,
     supply_voltage,
 )
-from copterlab.estimation.layout import EO_SIZE, ES_SIZE, XE_SIZE
+from copterlab.estimation.layout import EO_SIZE, EP_KIND, ES_SIZE, EST_TRUTH, XE_SIZE
 from copterlab.estimation.step import estimator_init, estimator_step
 from copterlab.integrate import STATUS_NONFINITE, STATUS_OK, rk4_step
 from copterlab.jit import kernel
 from copterlab.missions.reference import landing_reference, reference_at
 from copterlab.missions.wind import WS_LAST, wind_step
 from copterlab.sensors.kernels import sensors_init, sensors_step
-from copterlab.sensors.pack import SP_NR, SS_BASE_SIZE, Y_BASE_SIZE
+from copterlab.sensors.pack import (
+    S_BARO,
+    S_GPS,
+    S_RANGE,
+    SP_NR,
+    SP_ON,
+    SS_BARO_DRIFT,
+    SS_BASE_SIZE,
+    SS_GPS_WANDER,
+    Y_BASE_SIZE,
+)
 from copterlab.sim.layout import (
     E_CELLS,
     E_GROUND_ALT,
@@ -196,12 +206,14 @@ def reference_stage(t: float, x: np.ndarray, u: np.ndarray, Pw: np.ndarray, Rp: 
 # (run_steps' optional arguments; None: ideal sensors, the controller reads the truth, and
 # numba prunes these stages from the compiled loop). The bundle's sensor part is
 # [ss | y | xdot] (the sensor state, the measurements, the state derivative the IMU
-# reads), its estimator part [es | xc | eo] (the estimator state, the x-shaped array the
-# controller reads, the estimator's log outputs): :func:`sensing_parts`.
+# reads), its estimator part [es | xc | eo | origin] (the estimator state, the x-shaped
+# array the controller reads, the estimator's log outputs, the local frame's origin in
+# the sensors' frame): :func:`sensing_parts`.
 @kernel
 def sensing_parts(SP: np.ndarray, nx: int) -> tuple:
     """Offsets within the bundle's sensor part of ``y`` and ``xdot`` (``ss`` starts at 0),
-    and within the estimator part of ``xc`` and ``eo`` (``es`` starts at 0)."""
+    and within the estimator part of ``xc`` and ``eo`` (``es`` starts at 0; the origin
+    follows ``eo``)."""
     o_y = SS_BASE_SIZE + int(SP[SP_NR])
     o_xdot = o_y + Y_BASE_SIZE + int(SP[SP_NR])
     return o_y, o_xdot, ES_SIZE, ES_SIZE + nx
@@ -212,8 +224,15 @@ def init_sensing(B: np.ndarray, L: np.ndarray, SP: np.ndarray, EP: np.ndarray,
                  P: np.ndarray, t0: float) -> None:
     """Start the sensors and the estimator of a fresh bundle (after :func:`init_bundle`):
     the sensor state from the suite's seed, the derivative the IMU reads first (the
-    start state under its held inputs), the estimator from the true start at ``t0``, the
-    controller's input from the truth."""
+    start state under its held inputs), the local frame's origin, the estimator from the
+    true start at ``t0`` in the sensors' frame, the controller's input from the truth.
+
+    The origin is where the sensors put the start, as an autopilot sets its origin at
+    the first GPS fix and zeroes its barometer at boot: north and east at the GPS's
+    error then (its wander), down at the barometer's (its drift; the GPS's without a
+    barometer, none with a rangefinder, which measures the true height). The controller
+    reads positions relative to it, so it flies on the errors' change since the start.
+    The truth pass-through has none."""
     nx = L[L_SIZE_OFFSET + L_X]
     nu = L[L_SIZE_OFFSET + L_U]
     x = B[L[L_X] : L[L_X] + nx]
@@ -221,11 +240,28 @@ def init_sensing(B: np.ndarray, L: np.ndarray, SP: np.ndarray, EP: np.ndarray,
     ys = B[L[L_YS] : L[L_YS] + L[L_SIZE_OFFSET + L_YS]]
     est = B[L[L_XE] : L[L_XE] + L[L_SIZE_OFFSET + L_XE]]
     o_y, o_xdot, o_xc, o_eo = sensing_parts(SP, nx)
-    sensors_init(SP, ys[:o_y])
+    ss = ys[:o_y]
+    sensors_init(SP, ss)
     derivative_into(t0, x, u, P, ys[o_xdot : o_xdot + nx])
-    estimator_init(EP, est[:o_xc], x, t0)
+    org = est[o_eo + EO_SIZE : o_eo + EO_SIZE + 3]
+    for c in range(3):
+        org[c] = 0.0
+    if int(EP[EP_KIND]) != EST_TRUTH:
+        if SP[SP_ON + S_GPS] > 0.0:
+            for c in range(3):
+                org[c] = ss[SS_GPS_WANDER + c]
+        if SP[SP_ON + S_BARO] > 0.0:
+            org[2] = -ss[SS_BARO_DRIFT]
+        if SP[SP_ON + S_RANGE] > 0.0:
+            org[2] = 0.0
+    xc = est[o_xc : o_xc + nx]
     for i in range(nx):
-        est[o_xc + i] = x[i]
+        xc[i] = x[i]
+    for c in range(3):
+        xc[c] = x[c] + org[c]
+    estimator_init(EP, est[:o_xc], xc, t0)
+    for c in range(3):
+        xc[c] = x[c]
 
 
 @kernel
@@ -252,6 +288,9 @@ def estimator_stage(t: float, x: np.ndarray, SP: np.ndarray, EP: np.ndarray,
         xc[i] = x[i]
     estimator_step(t, x, ys[o_y:o_xdot], EP, est[:o_xc], xc[:XE_SIZE],
                    est[o_eo : o_eo + EO_SIZE])
+    o_org = o_eo + EO_SIZE
+    for c in range(3):
+        xc[c] -= est[o_org + c]
 
 
 @kernel
