@@ -187,3 +187,27 @@ def test_bad_sensor_options_are_one_line_and_exit_2(tmp_path, args, words):
     for w in words:
         assert w in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_margins_lose_the_phase_the_sensor_chain_adds_at_crossover(tricopter):
+    """The board's IMU filter and sample hold in series with the loop: below the filter's
+    cutoff its gain is ~1, so the crossover stays put and the phase margin falls by the
+    element's own phase lag there (closed form of the filter's response)."""
+    from copterlab.sim.margins import loop_margins
+    from copterlab.sim.sensing import chain_delay_s, sensor_chain
+
+    loops = ("rate_roll", "attitude_roll")
+    ideal = loop_margins(tricopter, loops=loops)
+    s = resolve_sensing("pixhawk")
+    board = loop_margins(tricopter, loops=loops, sensing=s)
+    SP, _ = s.pack(tricopter, dt=1e-3)
+    chain = sensor_chain(SP)
+    # the 98 Hz second-order Butterworth's group delay at 0 Hz: √2/(2π·98 Hz) ≈ 2.3 ms
+    # (the bilinear transform's prewarping moves it slightly)
+    assert chain_delay_s(SP) == pytest.approx(math.sqrt(2) / (2 * math.pi * 98.0), rel=0.05)
+    for a, b in zip(ideal, board, strict=True):
+        w = a["gain_crossover_rad_s"]
+        lag = -math.degrees(np.angle(chain(np.array([w]))[0]))
+        assert 0.0 < lag < 10.0
+        assert a["phase_margin_deg"] - b["phase_margin_deg"] == pytest.approx(lag, abs=0.3)
+        assert b["gain_margin_db"] < a["gain_margin_db"]

@@ -12,8 +12,10 @@ import typer
 from copterlab.cli.common import (
     AirframeArg,
     AirframeOpt,
+    EstimatorOpt,
     ForceOpt,
     JsonOpt,
+    SensorsOpt,
     console,
     emit_json,
     err,
@@ -154,6 +156,8 @@ def step_cmd(
     out: Annotated[Path | None, typer.Option(
         help="Folder for step.json, log.csv and step.png.")] = None,
     force: ForceOpt = False,
+    sensors: SensorsOpt = None,
+    estimator: EstimatorOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Closed-loop step response, nonlinear and linear."""
@@ -165,7 +169,8 @@ def step_cmd(
         # metres for the linear axes, degrees (here) or radians (the library) for the others
         si = None if size is None else (size if axis in LINEAR_AXES else math.radians(size))
         r, d = step(axis=axis, airframe=airframe, controller=controller, size=si,
-                    duration=duration, gains=gains, out=out, force=force)
+                    duration=duration, gains=gains, out=out, force=force, sensors=sensors,
+                    estimator=estimator)
         if as_json:
             emit_json(d)
         else:
@@ -235,14 +240,17 @@ def margins_cmd(
     airframe: AirframeArg,
     gains: Annotated[Path | None, typer.Option(help="Cascade gains TOML file "
                                                     "(default: the airframe's).")] = None,
+    sensors: SensorsOpt = None,
+    estimator: EstimatorOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Stability margins of each cascade loop."""
+    """Stability margins of each cascade loop (with --sensors: the board's IMU filter and
+    sample hold in each loop)."""
 
     def body() -> int:
         from copterlab.tasks.design import margins
 
-        r = margins(airframe=airframe, gains=gains)
+        r = margins(airframe=airframe, gains=gains, sensors=sensors, estimator=estimator)
         ms = r["loops"]
         if as_json:
             emit_json(r)

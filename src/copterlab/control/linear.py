@@ -18,7 +18,7 @@ def discrete_step(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, ts: float,
 
 
 def discrete_margins(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, d: float,
-                     ts: float, *, n_freq: int = 4000) -> dict:
+                     ts: float, *, n_freq: int = 4000, chain=None) -> dict:
     """Margins of the negative-feedback loop whose open-loop map is v → y with
     z⁺ = Φz + Γv, y = cz + dv (loop gain L = −G, closed by v = y).
 
@@ -32,6 +32,11 @@ def discrete_margins(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, d: float
     |L| > 1), the delay margin = phase margin / gain-crossover
     frequency. Infinite margins are None. ``closed_loop_stable`` is from the
     eigenvalues of the loop closed by v = y: Φ + Γc/(1 − d).
+
+    ``chain(w)`` (rad/s → complex array), when given, is a linear element in series
+    with the loop — the sensors' filter and delays — whose response multiplies
+    L(e^{jωT}) before the margins are read (``closed_loop_stable`` stays the loop's
+    without it).
     """
     import math
 
@@ -43,6 +48,8 @@ def discrete_margins(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, d: float
     Lm = control.ss(Am, Bm, Cm, np.array([[-d]]), ts)
     w = np.logspace(-2, math.log10(math.pi / ts * 0.999), n_freq)
     H = np.asarray(Lm(np.exp(1j * w * ts))).reshape(-1)
+    if chain is not None:
+        H = H * np.asarray(chain(w)).reshape(-1)
     mag = np.abs(H)
     ph = np.unwrap(np.angle(H))
     pm = None

@@ -292,6 +292,8 @@ def simulate_closed_loop(
     mode: str = "position",
     events: np.ndarray | None = None,
     guards: GuardLimits | None = None,
+    sensing=None,
+    sensor_seed: int = 0,
 ) -> SimResult:
     """Fly ``airframe`` closed loop on the full nonlinear model.
 
@@ -301,7 +303,9 @@ def simulate_closed_loop(
     latch; the metadata then holds the event record. ``wind`` is a
     :class:`copterlab.missions.mission.WindSpec` (gusts, turbulence) on top of
     the constant ``wind_ned_m_s``. ``guards`` (default: off) stops the run at the
-    first guard trip, which the metadata then names.
+    first guard trip, which the metadata then names. ``sensing``
+    (:func:`copterlab.sim.sensing.resolve_sensing`; None: the true state) is the board
+    the controller flies on, its noise from ``sensor_seed``.
     Log columns add the reference (``ref_*``) and the allocation's
     saturation flags (``saturation_flags``: 1 thrust, 2 roll, 4 pitch, 8 yaw).
     """
@@ -315,8 +319,11 @@ def simulate_closed_loop(
         x0 = trim.state(altitude_m=1.0) if x0 is None else x0
         u0 = trim.inputs if u0 is None else u0
     P = pack_params(airframe, wind_ned_m_s=wind_ned_m_s, ideal_supply_v=ideal_supply_v)
+    SP = EP = None
+    if sensing is not None:
+        SP, EP = sensing.pack(airframe, dt=dt, seed=sensor_seed, duration_s=duration)
     setup = loop_setup(x0=x0, u0=u0, P=P, ctrl=ctrl, Rp=reference, E=events,
-                       W=pack_wind(wind), guards=guards, dt=dt)
+                       W=pack_wind(wind), guards=guards, dt=dt, SP=SP, EP=EP)
     bundle = new_bundle(setup)
     out = closed_loop_run(setup, bundle, 0, n_steps, log_every).valid()
     extra = electrical_columns(airframe, out.states, out.inputs, P) \
@@ -324,6 +331,10 @@ def simulate_closed_loop(
     for k, name in enumerate(REF_NAMES):
         extra[name] = out.ref[:, k]
     extra[ls.SATURATION_FLAGS] = out.flags.astype(float)
+    if out.estimate is not None:
+        from copterlab.sim.sensing import estimate_columns
+
+        extra.update(estimate_columns(out.estimate))
     guard = (guards or GUARDS_OFF).describe(bundle.part("guard"), setup.rotor_speed_max())
     status = STATUS_NAMES[out.status]
     return SimResult(

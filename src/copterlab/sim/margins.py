@@ -28,14 +28,17 @@ from copterlab.trim import hover_trim
 
 
 def loop_margins(airframe: Airframe, *, loops: tuple[str, ...] | None = None,
-                 dt: float = DEFAULT_DT, gains=None) -> list[dict]:
+                 dt: float = DEFAULT_DT, gains=None, sensing=None) -> list[dict]:
     """Gain, phase and delay margins of each loop of the cascade at hover.
 
     Each loop is opened at its own output (the command it passes inwards)
     with every other loop closed; the discrete loop transfer function
     L(z) = −∂(loop output)/∂(injected signal) of the sampled closed loop,
     motors, servo, sample-and-hold and delays included, goes to
-    python-control's ``stability_margins``.
+    python-control's ``stability_margins``. With ``sensing``
+    (:func:`copterlab.sim.sensing.resolve_sensing`) the board's linear element — the
+    IMU's low-pass filter and sample hold (:func:`copterlab.sim.sensing.sensor_chain`) —
+    is in series with each loop; each row then says its delay (``sensor_delay_s``).
     """
     from copterlab.control.cascade import C_BREAK, C_BREAK_VAL, CS_BREAK_OUT, LOOP_NAMES
     from copterlab.control.linear import discrete_margins
@@ -50,6 +53,14 @@ def loop_margins(airframe: Airframe, *, loops: tuple[str, ...] | None = None,
     ref = np.zeros(REF_SIZE)
     ref[REF_POS + 2] = -START_ALTITUDE_M
     x0 = trim.state(altitude_m=START_ALTITUDE_M)
+    chain = None
+    extra = {}
+    if sensing is not None:
+        from copterlab.sim.sensing import chain_delay_s, sensor_chain
+
+        SP, _ = sensing.pack(airframe, dt=dt)
+        chain = sensor_chain(SP)
+        extra = {"sensors": sensing.name, "sensor_delay_s": chain_delay_s(SP)}
     out = []
     for name in names:
         idx = LOOP_NAMES.index(name)
@@ -74,8 +85,8 @@ def loop_margins(airframe: Airframe, *, loops: tuple[str, ...] | None = None,
         c = Phi[row, keep]
         d = Gamma[row]
         m = discrete_margins(Phi[np.ix_(keep, keep)], Gamma[keep], c, d,
-                             ctrl.ctrl_every * dt)
-        out.append({"loop": name, **m})
+                             ctrl.ctrl_every * dt, chain=chain)
+        out.append({"loop": name, **m, **extra})
     return out
 
 

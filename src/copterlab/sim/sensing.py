@@ -195,3 +195,37 @@ def sensor_sample_tables(SP: np.ndarray, chunks: list, dt: float) -> dict[str, d
             tab[col] = Y[rows, slot]
         out[name] = tab
     return out
+
+
+def sensor_chain(SP: np.ndarray):
+    """The sensors' linear element in a loop (the analyses' margins): the IMU's low-pass
+    filter at the physics rate (its discrete response, the coefficients the kernel runs)
+    and the mean hold of its samples, (f_phys/f_imu − 1)/2 physics steps. The estimators
+    add no delay (the EKF's output predictor carries its delayed horizon to the present
+    on every IMU sample; the complementary filter updates on every sample), and their
+    GPS and barometer corrections act far below the loops' crossovers; neither is in
+    the element. Returns w (rad/s) → complex response."""
+    from copterlab.sensors.pack import S_IMU, SP_DT, SP_LPF, SP_LPF_C, SP_ON, SP_RATIO
+
+    dt = float(SP[SP_DT])
+    order = int(SP[SP_LPF]) if SP[SP_ON + S_IMU] > 0.0 else 0
+    b0, b1, b2, a1, a2 = (float(v) for v in SP[SP_LPF_C : SP_LPF_C + 5])
+    ratio = float(SP[SP_RATIO + S_IMU]) if SP[SP_ON + S_IMU] > 0.0 else 1.0
+    tau = 0.5 * max(ratio - 1.0, 0.0) * dt
+
+    def response(w):
+        w = np.asarray(w, dtype=float)
+        zi = np.exp(-1j * w * dt)
+        h = (b0 + b1 * zi + b2 * zi ** 2) / (1.0 + a1 * zi + a2 * zi ** 2) if order else \
+            np.ones_like(zi)
+        return h * np.exp(-1j * w * tau)
+
+    return response
+
+
+def chain_delay_s(SP: np.ndarray) -> float:
+    """The sensor element's delay at low frequency (s): the filter's group delay at 0 Hz
+    plus the mean sample hold (docs: what the margins include)."""
+    resp = sensor_chain(SP)
+    w = 1e-3
+    return float(-np.angle(resp(np.array([w]))[0]) / w)

@@ -50,7 +50,16 @@ from copterlab.dynamics import (
     state_of_charge,
     supply_voltage,
 )
-from copterlab.estimation.layout import EO_SIZE, EP_KIND, ES_SIZE, EST_TRUTH, XE_SIZE
+from copterlab.estimation.layout import (
+    EO_SIZE,
+    EP_HAS_BARO,
+    EP_HAS_GPS,
+    EP_HAS_RANGE,
+    EP_KIND,
+    ES_SIZE,
+    EST_TRUTH,
+    XE_SIZE,
+)
 from copterlab.estimation.step import estimator_init, estimator_step
 from copterlab.integrate import STATUS_NONFINITE, STATUS_OK, rk4_step
 from copterlab.jit import kernel
@@ -280,7 +289,9 @@ def estimator_stage(t: float, x: np.ndarray, SP: np.ndarray, EP: np.ndarray,
     ``est`` = [es | xc | eo]: ``xc`` is ``x`` with slots 0–12 (position, velocity,
     attitude, body rates) replaced by the estimate
     (:func:`copterlab.estimation.step.estimator_step`); the rest (rotor speeds, servo
-    angles, charge) stays the truth. The controller reads ``xc``."""
+    angles, charge) stays the truth, and so do the position and velocity channels the
+    board has no sensor for (no GPS: north and east; nor a barometer or rangefinder:
+    down). The controller reads ``xc``."""
     nx = x.shape[0]
     o_y, o_xdot, o_xc, o_eo = sensing_parts(SP, nx)
     xc = est[o_xc : o_xc + nx]
@@ -291,6 +302,14 @@ def estimator_stage(t: float, x: np.ndarray, SP: np.ndarray, EP: np.ndarray,
     o_org = o_eo + EO_SIZE
     for c in range(3):
         xc[c] -= est[o_org + c]
+    # a channel the board cannot measure is the truth's: the pilot who holds it, for the
+    # analyses (a mission refuses such a board: copterlab.sim.sensing)
+    if EP[EP_HAS_GPS] == 0.0:
+        for c in (0, 1, 3, 4):
+            xc[c] = x[c]
+        if EP[EP_HAS_BARO] == 0.0 and EP[EP_HAS_RANGE] == 0.0:
+            xc[2] = x[2]
+            xc[5] = x[5]
 
 
 @kernel

@@ -72,8 +72,14 @@ class StepResponse:
 
 def step_response(airframe: Airframe, axis: str, *, controller: str = "pid",
                   size: float | None = None, duration: float = 6.0, dt: float = DEFAULT_DT,
-                  gains=None, linear: bool = True) -> StepResponse:
-    """Closed-loop step of ``axis`` on the full nonlinear model (SI size: m or rad)."""
+                  gains=None, linear: bool = True, sensing=None,
+                  sensor_seed: int = 0) -> StepResponse:
+    """Closed-loop step of ``axis`` on the full nonlinear model (SI size: m or rad).
+
+    With ``sensing`` (:func:`copterlab.sim.sensing.resolve_sensing`) the controller flies
+    on the board's estimate (sensor noise from ``sensor_seed``; the response is the true
+    state's), so the step includes every filter, rate, delay and error of the board; the
+    linear prediction stays that of the loop on the true state."""
     check_axis(axis)
     size = DEFAULT_SIZE[axis] if size is None else float(size)
     if not math.isfinite(size) or size == 0.0:
@@ -84,7 +90,8 @@ def step_response(airframe: Airframe, axis: str, *, controller: str = "pid",
                                                gains=gains), trim, mode)
     x0 = trim.state(altitude_m=START_ALTITUDE_M)
     res = simulate_closed_loop(airframe, hold_reference(ref), duration, controller=ctrl, dt=dt,
-                               x0=x0, u0=trim.inputs)
+                               x0=x0, u0=trim.inputs, sensing=sensing,
+                               sensor_seed=sensor_seed)
     y = np.array([output_of(axis, x) for x in res.states])
     if axis == "yaw":
         y = np.unwrap(y)

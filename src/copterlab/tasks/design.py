@@ -74,17 +74,22 @@ def linear_model(*, airframe: str, outputs: list[str], inputs: str = "actuators"
 
 def step(*, axis: str, airframe: str = "tricopter", controller: str = "pid",
          size: float | None = None, duration: float = 6.0, gains: Path | None = None,
-         out: Path | None = None, force: bool = False):
+         out: Path | None = None, force: bool = False, sensors: str | None = None,
+         estimator: str | None = None):
     """Closed-loop step of ``axis`` (SI ``size``: m or rad), nonlinear and linear, with
     the loop margins of the axis for pid; with ``out``, a folder with step.json and
-    step.png. Returns (StepResponse, the --json document)."""
+    step.png; ``sensors``/``estimator`` the flight board the controller flies on
+    (:func:`copterlab.sim.sensing.resolve_sensing`). Returns (StepResponse, the --json
+    document)."""
     from copterlab.airframe import load_airframe
     from copterlab.io import dumps_json, prepare_out, stage
     from copterlab.sim.analysis import check_axis
+    from copterlab.sim.sensing import resolve_sensing
     from copterlab.sim.step import step_response
 
     check_axis(axis)
     check_controller(controller)
+    sensing = resolve_sensing(sensors, estimator)
     prepare_out(out, force)
     a = load_airframe(airframe)
     g = None
@@ -92,13 +97,20 @@ def step(*, axis: str, airframe: str = "tricopter", controller: str = "pid",
         from copterlab.control.config import load_gains
 
         g = load_gains(a, gains)
-    r = step_response(a, axis, controller=controller, size=size, duration=duration, gains=g)
+    if sensing is not None:  # packed now: a rule the run breaks fails before compiling
+        from copterlab.integrate import DEFAULT_DT
+
+        sensing.pack(a, dt=DEFAULT_DT, duration_s=duration)
+    r = step_response(a, axis, controller=controller, size=size, duration=duration, gains=g,
+                      sensing=sensing)
     d = r.to_dict()
     d["airframe"] = a.name
+    if sensing is not None:
+        d["sensing"] = sensing.describe()
     if controller == "pid":
         from copterlab.sim.margins import loop_margins, loops_of_axis
 
-        d["margins"] = loop_margins(a, loops=loops_of_axis(axis), gains=g)
+        d["margins"] = loop_margins(a, loops=loops_of_axis(axis), gains=g, sensing=sensing)
     if out is not None:
         def write(folder: Path) -> None:
             from copterlab.plots import plot_step
@@ -124,16 +136,24 @@ def tune(*, axis: str, airframe: str = "tricopter", method: str = "zn") -> dict:
     return tune_zn(load_airframe(airframe), axis)
 
 
-def margins(*, airframe: str, gains: Path | None = None) -> dict:
+def margins(*, airframe: str, gains: Path | None = None, sensors: str | None = None,
+            estimator: str | None = None) -> dict:
     """Stability margins of each cascade loop at hover, a loop at a time (``gains``: a
-    gains file instead of the airframe's): {"airframe", "loops"}."""
+    gains file instead of the airframe's; ``sensors``/``estimator``: the board's filter
+    and delays in each loop, :func:`copterlab.sim.margins.loop_margins`):
+    {"airframe", "loops"}."""
     from copterlab.airframe import load_airframe
     from copterlab.control.config import load_gains
     from copterlab.sim.margins import loop_margins
+    from copterlab.sim.sensing import resolve_sensing
 
+    sensing = resolve_sensing(sensors, estimator)
     a = load_airframe(airframe)
     g = None if gains is None else load_gains(a, gains)
-    return {"airframe": airframe, "loops": loop_margins(a, gains=g)}
+    d = {"airframe": airframe, "loops": loop_margins(a, gains=g, sensing=sensing)}
+    if sensing is not None:
+        d["sensing"] = sensing.describe()
+    return d
 
 
 def mixers(*, airframe: str = "tricopter") -> dict:
