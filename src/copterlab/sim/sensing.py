@@ -11,6 +11,7 @@ board that cannot fly a mission (no position or height sensor).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +21,15 @@ from copterlab.errors import InputError
 from copterlab.estimation.layout import KINDS, pack_estimator
 from copterlab.sensors.pack import sensors_for_airframe
 from copterlab.sensors.profile import SensorProfile, load_profile
+
+# the estimator's initial 1σ in a loop (position m, velocity m/s, attitude rad, gyro bias
+# rad/s, accelerometer bias m/s²): a loop starts the estimator from the true state at
+# rest on the ground, at the local origin (init_sensing), as an autopilot arms after
+# aligning on the ground: position known to the GPS's floor (PX4's EKF2_GPS_P_NOISE), at
+# rest, levelled by the accelerometer to ~1°; the biases as pack_estimator's defaults.
+# (Its 5 m / 1 m/s / 10° defaults are for a cold start: in a loop the first GPS fixes
+# then jerk the estimate by decimetres while the vehicle takes off, tilting it ~9°.)
+LOOP_INIT_SIGMA = (0.5, 0.1, math.radians(1.0), math.radians(0.5), 0.2)
 
 # the estimator a board flies when none is named (docs/sensors.md)
 DEFAULT_ESTIMATOR = {"ideal": "truth", "pixhawk": "ekf", "pixhawk-lidar": "ekf",
@@ -44,7 +54,8 @@ class Sensing:
         from ``seed``). Raises SensorError/InputError for a rule the run breaks."""
         SP = sensors_for_airframe(self.profile, airframe, dt=dt, seed=seed,
                                   duration_s=duration_s)
-        return SP, pack_estimator(self.estimator, SP, self.profile)
+        return SP, pack_estimator(self.estimator, SP, self.profile,
+                                  init_sigma=LOOP_INIT_SIGMA)
 
     def pack_seeds(self, airframe, seeds, *, dt: float,
                    duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
