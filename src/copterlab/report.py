@@ -355,6 +355,34 @@ def _tracking_panels(c: dict[str, np.ndarray]) -> list[Panel]:
     return panels
 
 
+_BOUND_LINE = {"dash": "dot", "width": 1, "color": "rgba(90,90,90,0.7)"}
+
+
+def _estimation_panels(c: dict[str, np.ndarray]) -> list[Panel]:
+    """A run with sensors (docs/sensors.md): each position axis true against estimated
+    with the estimate's ±3σ, the attitude true against estimated, the innovations of the
+    GPS position and the barometer, and the test ratios (above 1: rejected)."""
+    panels: list[Panel] = []
+    for k, (name, sign) in enumerate((("north", 1.0), ("east", 1.0), ("altitude", -1.0))):
+        est = sign * c[ls.EST_POS_NED[k]]
+        sd = c[ls.EST_SD[k]]
+        panels.append((f"{name}: true, estimated ±3σ (m)", [
+            ("true", sign * c[ls.POS_NED[k]], None), ("estimated", est, None),
+            ("+3σ", est + 3.0 * sd, _BOUND_LINE), ("−3σ", est - 3.0 * sd, _BOUND_LINE)]))
+    att = []
+    for k, name in enumerate(("roll", "pitch")):
+        att += [(f"{name}", np.degrees(c[ls.EULER[k]]), None),
+                (f"{name} estimated", np.degrees(c[ls.EST_EULER[k]]), _REF_LINE)]
+    panels.append(("attitude: true, estimated (deg)", att))
+    panels.append(("innovations (m)", [
+        (n.removeprefix("innov_").removesuffix("_m").replace("_", " "), c[n], None)
+        for n in (*ls.INNOVATION[0:3], ls.INNOVATION[6], ls.INNOVATION[8]) if _finite(c, n)]))
+    panels.append(("test ratios (> 1: rejected)", [
+        (n.removeprefix("test_").replace("_", " "), c[n], None) for n in ls.TEST_RATIO
+        if _finite(c, n)]))
+    return panels
+
+
 def plotly_bundle() -> str:
     """The vendored plotly.js distribution bundle (``plotly.js-basic-dist-min``: the
     scatter, bar and pie traces; see ``vendor/plotly/README.md``)."""
@@ -374,7 +402,13 @@ def _plotly_figures(cols: dict[str, np.ndarray], segments: list) -> list[str]:
             ("plot-timeseries", _time_figure(t, _state_panels(cols), segments))]
     if all(_finite(cols, k) for k in _REF_POS):
         figs.append(("plot-tracking", _time_figure(t, _tracking_panels(cols), segments)))
+    if all(_finite(cols, k) for k in (*ls.EST_POS_NED, *ls.EST_SD[0:3])):
+        figs.append(("plot-estimation", _time_figure(t, _estimation_panels(cols), segments)))
     for div_id, fig in figs:
+        if div_id == "plot-estimation":
+            out.append('<h2 id="estimation">Estimation</h2><p class="meta">The controller '
+                       "flew on the estimate; the requirements are judged on the true "
+                       "state.</p>")
         html = fig.to_html(full_html=False, include_plotlyjs=False, div_id=div_id,
                            config=config)
         out.append(f'<div class="plot-wrap" id="wrap-{div_id}">{html}</div>')

@@ -211,3 +211,18 @@ def test_margins_lose_the_phase_the_sensor_chain_adds_at_crossover(tricopter):
         assert 0.0 < lag < 10.0
         assert a["phase_margin_deg"] - b["phase_margin_deg"] == pytest.approx(lag, abs=0.3)
         assert b["gain_margin_db"] < a["gain_margin_db"]
+
+
+def test_the_report_gets_an_estimation_page_only_with_sensors(tmp_path, hover_pixhawk):
+    pytest.importorskip("plotly")
+    from copterlab.io import save_result
+    from copterlab.report import write_report
+    from copterlab.sim.flight import fly_mission
+
+    ideal = fly_mission(load_airframe("tricopter"), load_mission("hover"))
+    for name, f, has in (("board", hover_pixhawk, True), ("ideal", ideal, False)):
+        d = tmp_path / name
+        save_result(f.result, d, summary=f.summary())
+        html = write_report(d).read_text()
+        assert ('id="plot-estimation"' in html) is has
+        assert ('id="plot-timeseries"' in html)
