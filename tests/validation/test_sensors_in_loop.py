@@ -226,3 +226,23 @@ def test_the_report_gets_an_estimation_page_only_with_sensors(tmp_path, hover_pi
         html = write_report(d).read_text()
         assert ('id="plot-estimation"' in html) is has
         assert ('id="plot-timeseries"' in html)
+
+
+def test_monte_carlo_over_sensor_seeds_gives_the_same_rows_on_both_backends():
+    """A study with a board: each sample's sensor seed comes from its own seed, the
+    batch kernel's rows equal one fly_mission a sample, and two samples differ."""
+    import json as _json
+    from dataclasses import asdict
+
+    from copterlab.sim.sweep import Study, evaluate_samples, sensor_seed_of
+
+    study = Study(airframe="tricopter", mission="hover", n=2, seed=4, sensors="pixhawk")
+    js = _json.dumps(asdict(study), sort_keys=True)
+    batch = evaluate_samples(js, [0, 1], backend="batch")
+    single = evaluate_samples(js, [0, 1], backend="per-sample")
+    for a, b in zip(batch, single, strict=True):
+        assert {k: v for k, v in a.items() if k != "backend"} == \
+            {k: v for k, v in b.items() if k != "backend"}
+    assert batch[0]["metric.hover_altitude_error_max"] != \
+        batch[1]["metric.hover_altitude_error_max"]
+    assert sensor_seed_of(batch[0]["wind_seed"]) != batch[0]["wind_seed"]

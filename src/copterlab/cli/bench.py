@@ -6,7 +6,17 @@ from typing import Annotated
 
 import typer
 
-from copterlab.cli.common import AirframeOpt, JsonOpt, console, emit_json, err, group, run_command
+from copterlab.cli.common import (
+    AirframeOpt,
+    EstimatorOpt,
+    JsonOpt,
+    SensorsOpt,
+    console,
+    emit_json,
+    err,
+    group,
+    run_command,
+)
 
 app = group()
 
@@ -28,6 +38,8 @@ def bench_cmd(
     study_samples: Annotated[int, typer.Option(
         "--study-samples", help="Samples of the timed Monte Carlo study (path, mass ±10 %, "
         "light turbulence).")] = 200,
+    sensors: SensorsOpt = None,
+    estimator: EstimatorOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Time the compiled closed loop, one vehicle and a batch.
@@ -44,7 +56,7 @@ def bench_cmd(
 
         r = bench(airframe=airframe, n_batch=n_batch, batch_duration_s=batch_duration,
                   repeat=repeat, threads=threads, cli=cli, studies=studies,
-                  study_samples=study_samples)
+                  study_samples=study_samples, sensors=sensors, estimator=estimator)
         if cli:
             if "cli_fly_hover_error" in r:
                 err(f"bench: `copterlab fly hover` failed: {r['cli_fly_hover_error']}")

@@ -45,7 +45,8 @@ def machine_info() -> dict:
 
 def run_benchmark(*, airframe: str = "tricopter", mission: str = "hover", n_batch: int = 10_000,
                   batch_duration_s: float = 0.5, repeat: int = 2,
-                  threads: int | None = None) -> dict:
+                  threads: int | None = None, sensors: str | None = None,
+                  estimator: str | None = None) -> dict:
     """Time the full closed loop (propulsion, servo, dynamics, RK4, controller) of the
     built-in cascade: one vehicle flying ``mission`` to its end, then ``n_batch``
     vehicles (mass ±5 %, thrust coefficients ±2 %) flying its first
@@ -53,12 +54,17 @@ def run_benchmark(*, airframe: str = "tricopter", mission: str = "hover", n_batc
 
     Rates are steps (one vehicle) or vehicle-steps (batch) per wall-clock second, the
     best of ``repeat`` runs; ``compile_s`` is the time of the first call of each kernel
-    (a compile, or a load from numba's cache: ``compiled`` says which).
+    (a compile, or a load from numba's cache: ``compiled`` says which). ``sensors``/
+    ``estimator``: every vehicle flies that board
+    (:func:`copterlab.sim.sensing.resolve_sensing`; the batch's sensor seeds 0 … n−1).
     """
     from copterlab.airframe import load_airframe
 
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
         raise InputError(f"--repeat: must be >= 1, got {repeat!r}")
+    from copterlab.sim.sensing import resolve_sensing
+
+    sensing = resolve_sensing(sensors, estimator)
     a = load_airframe(airframe)
     rng = np.random.default_rng(20251213)
     if isinstance(n_batch, int) and not isinstance(n_batch, bool) and n_batch > 0:
@@ -68,8 +74,9 @@ def run_benchmark(*, airframe: str = "tricopter", mission: str = "hover", n_batc
         ov = {}
     # everything is validated (and the memory checked) before any kernel runs
     t0 = time.perf_counter()
-    bplan = plan_batch(a, mission, n=n_batch, overrides=ov, duration_s=batch_duration_s)
-    splan = plan_batch(a, mission, n=1)
+    bplan = plan_batch(a, mission, n=n_batch, overrides=ov, duration_s=batch_duration_s,
+                       sensing=sensing)
+    splan = plan_batch(a, mission, n=1, sensing=sensing)
     setup_s = time.perf_counter() - t0
     import numba
 
@@ -89,7 +96,7 @@ def run_benchmark(*, airframe: str = "tricopter", mission: str = "hover", n_batc
     single(2)
     compile_single = time.perf_counter() - t0
     tiny = plan_batch(a, mission, n=2, overrides={k: v[:2] for k, v in ov.items()},
-                      duration_s=2 * bplan.dt)
+                      duration_s=2 * bplan.dt, sensing=sensing)
     t0 = time.perf_counter()
     run_plan(tiny, threads=threads)
     compile_batch = time.perf_counter() - t0
@@ -133,6 +140,7 @@ def run_benchmark(*, airframe: str = "tricopter", mission: str = "hover", n_batc
                                                   strict=True)},
         "airframe": a.name,
         "mission": mission,
+        **({} if sensing is None else {"sensing": sensing.describe()}),
         "dt_s": splan.dt,
         "repeat": repeat,
         "machine": machine_info(),

@@ -32,19 +32,22 @@ def time_cli_fly(runs: int) -> dict:
 
 def bench(*, airframe: str = "tricopter", n_batch: int = 10_000,
           batch_duration_s: float = 0.5, repeat: int = 2, threads: int | None = None,
-          cli: bool = True, studies: bool = True, study_samples: int = 200) -> dict:
+          cli: bool = True, studies: bool = True, study_samples: int = 200,
+          sensors: str | None = None, estimator: str | None = None) -> dict:
     """One vehicle flies the hover mission, then a batch of ``n_batch`` varied vehicles
     its first ``batch_duration_s``; with ``cli``, a warm ``copterlab fly hover`` is timed
     as a new process too (``cli_fly_hover_error`` says why when it failed); with
     ``studies``, a ``study_samples``-sample Monte Carlo study of ``path`` three ways
-    (:func:`copterlab.sim.bench.study_benchmark`)."""
+    (:func:`copterlab.sim.bench.study_benchmark`). ``sensors``/``estimator``: the
+    single vehicle and the batch fly that board (the CLI and study timings stay
+    ideal)."""
     from copterlab.errors import InputError
     from copterlab.sim.bench import run_benchmark, study_benchmark
 
     if studies and (isinstance(study_samples, bool) or study_samples < 2):
         raise InputError(f"--study-samples: must be >= 2, got {study_samples}")
     r = run_benchmark(airframe=airframe, n_batch=n_batch, batch_duration_s=batch_duration_s,
-                      repeat=repeat, threads=threads)
+                      repeat=repeat, threads=threads, sensors=sensors, estimator=estimator)
     if cli:
         r.update(time_cli_fly(max(repeat, 3)))
     if studies and "cli_fly_hover_error" not in r:
