@@ -5,10 +5,10 @@ One physics step runs these stage kernels in this fixed order (docs/architecture
 1. **reference** (at controller samples) — the mission reference at t, or the
    low-battery landing once the battery latch has tripped (the latch reads the bus
    voltage and the state of charge);
-2. **sensors** (every step) — measurements of the true state (``SENSORS_IDEAL``:
-   none; the estimator reads the truth);
-3. **estimator** (every step) — the state the controller sees
-   (``ESTIMATOR_TRUTH``: the true state itself);
+2. **sensors** (every step) — measurements of the true state, with a sensor suite
+   ``SP`` (None: ideal, the stage is pruned from the compiled loop);
+3. **estimator** (every step) — the state the controller sees, with an estimator
+   ``EP`` (None: the true state itself);
 4. **controller** (at controller samples) — reference and estimate → a wrench, or
    actuator commands for a controller that allocates in its own law;
 5. **allocation** — the wrench → actuator commands (rotor throttles or speeds, servo
