@@ -151,6 +151,22 @@ def pixhawk_allan_record():
     return prof, imu_record(SP, new_sensor_state(SP), x, np.zeros(13), 4_000_000, 5)
 
 
-__all__ = ["EO_HORIZON", "error_state", "horizon_rows", "path_truth", "rotation_of",
+__all__ = ["EO_HORIZON", "MODELLED", "error_state", "horizon_rows", "path_truth", "rotation_of",
            "pixhawk_allan_record", "run_estimator",
            "run_with_covariance"]
+
+
+# Only errors the EKF models: white noise, bias random walk, turn-on bias; GPS white
+# noise with latency; barometer white noise (no filter, quantisation, scale factor,
+# misalignment, wander or drift).
+MODELLED = {
+    "name": "modelled",
+    "imu": {"rate_hz": 1000,
+            "gyro": {"noise_density_rad_s_rthz": 8.7e-5, "random_walk_rad_s_rts": 2e-5,
+                     "turn_on_bias_rad_s": 2e-3},
+            "accel": {"noise_density_m_s2_rthz": 3.9e-3, "random_walk_m_s2_rts": 2e-4,
+                      "turn_on_bias_m_s2": 0.05}},
+    "gps": {"rate_hz": 5, "latency_s": 0.1, "pos_noise_m": [0.5, 1.0],
+            "vel_noise_m_s": [0.1, 0.2]},
+    "baro": {"rate_hz": 50, "noise_m": 0.3},
+}

@@ -20,24 +20,17 @@ from copterlab.estimation.layout import (
     MG_GPS_POS,
 )
 from copterlab.sensors import load_profile, pack_sensors, profile_from_dict
-from sensor_helpers import error_state, path_truth, rotation_of, run_estimator, run_with_covariance
+from sensor_helpers import (
+    MODELLED,
+    error_state,
+    path_truth,
+    rotation_of,
+    run_estimator,
+    run_with_covariance,
+)
 
 DT = 1e-3
 
-# Only errors the EKF models: white noise, bias random walk, turn-on bias; GPS white
-# noise with latency; barometer white noise (no filter, quantisation, scale factor,
-# misalignment, wander or drift).
-MODELLED = {
-    "name": "modelled",
-    "imu": {"rate_hz": 1000,
-            "gyro": {"noise_density_rad_s_rthz": 8.7e-5, "random_walk_rad_s_rts": 2e-5,
-                     "turn_on_bias_rad_s": 2e-3},
-            "accel": {"noise_density_m_s2_rthz": 3.9e-3, "random_walk_m_s2_rts": 2e-4,
-                      "turn_on_bias_m_s2": 0.05}},
-    "gps": {"rate_hz": 5, "latency_s": 0.1, "pos_noise_m": [0.5, 1.0],
-            "vel_noise_m_s": [0.1, 0.2]},
-    "baro": {"rate_hz": 50, "noise_m": 0.3},
-}
 SIGMA0 = (1.0, 0.3, 0.05, 2e-3, 0.05)  # initial σ: p, v, θ, b_g, b_a (the turn-on biases)
 
 

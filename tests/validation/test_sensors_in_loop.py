@@ -20,19 +20,7 @@ from copterlab.errors import InputError
 from copterlab.missions import load_mission
 from copterlab.sensors import profile_from_dict
 from copterlab.sim.sensing import resolve_sensing
-
-# only errors the EKF models (tests/validation/test_estimation.py's MODELLED)
-MODELLED = {
-    "name": "modelled",
-    "imu": {"rate_hz": 1000,
-            "gyro": {"noise_density_rad_s_rthz": 8.7e-5, "random_walk_rad_s_rts": 2e-5,
-                     "turn_on_bias_rad_s": 2e-3},
-            "accel": {"noise_density_m_s2_rthz": 3.9e-3, "random_walk_m_s2_rts": 2e-4,
-                      "turn_on_bias_m_s2": 0.05}},
-    "gps": {"rate_hz": 5, "latency_s": 0.1, "pos_noise_m": [0.5, 1.0],
-            "vel_noise_m_s": [0.1, 0.2]},
-    "baro": {"rate_hz": 50, "noise_m": 0.3},
-}
+from sensor_helpers import MODELLED  # only errors the EKF models
 
 
 @pytest.fixture(scope="module")
