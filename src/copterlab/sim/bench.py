@@ -95,8 +95,9 @@ def run_benchmark(*, airframe: str = "tricopter", mission: str = "hover", n_batc
     t0 = time.perf_counter()
     single(2)
     compile_single = time.perf_counter() - t0
+    # (with a board: long enough for its GPS latency, which a run must outlast)
     tiny = plan_batch(a, mission, n=2, overrides={k: v[:2] for k, v in ov.items()},
-                      duration_s=2 * bplan.dt, sensing=sensing)
+                      duration_s=2 * bplan.dt if sensing is None else 0.2, sensing=sensing)
     t0 = time.perf_counter()
     run_plan(tiny, threads=threads)
     compile_batch = time.perf_counter() - t0
