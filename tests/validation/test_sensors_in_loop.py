@@ -164,10 +164,13 @@ def _cli(*args: str, cwd=None):
     (("fly", "hover", "--sensors", "nope"), ("ideal", "kk2", "pixhawk-lidar")),
     (("fly", "hover", "--sensors", "pixhawk", "--estimator", "kalman"), ("truth", "ekf")),
     (("fly", "hover", "--log-sensors"), ("--log-sensors",)),
+    (("fly", "hover", "--sensors", "pixhawk", "--sensor-seed", "-1"), ("--sensor-seed",)),
+    (("margins", "tricopter", "--estimator", "kalman"), ("truth", "ekf")),
     (("montecarlo", "path", "--n", "2", "--sensors", "kk2"), ("GPS",)),
 ])
 def test_bad_sensor_options_are_one_line_and_exit_2(tmp_path, args, words):
-    r = _cli(*args, "--out", str(tmp_path / "out"), cwd=tmp_path)
+    out = ("--out", str(tmp_path / "out")) if args[0] in ("fly", "montecarlo") else ()
+    r = _cli(*args, *out, cwd=tmp_path)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr
     lines = r.stderr.strip().splitlines()

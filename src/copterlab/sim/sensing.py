@@ -52,6 +52,7 @@ class Sensing:
              duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The loop's (SP, EP) for one run of ``airframe`` at step ``dt`` (sensor noise
         from ``seed``). Raises SensorError/InputError for a rule the run breaks."""
+        check_seed(seed)
         SP = sensors_for_airframe(self.profile, airframe, dt=dt, seed=seed,
                                   duration_s=duration_s)
         return SP, pack_estimator(self.estimator, SP, self.profile,
@@ -72,6 +73,14 @@ class Sensing:
         """JSON-ready: the profile, its sensors and the estimator."""
         return {"sensors": self.profile.name, "fitted": list(self.profile.sensors),
                 "estimator": self.estimator}
+
+
+def check_seed(seed) -> None:
+    """InputError unless ``seed`` is a whole number in [0, 2**53) (a sensor seed)."""
+    ok = isinstance(seed, int | np.integer) and not isinstance(seed, bool) \
+        and 0 <= int(seed) < 2**53
+    if not ok:
+        raise InputError(f"--sensor-seed: must be a whole number in [0, 2**53), got {seed!r}")
 
 
 def default_estimator(profile: SensorProfile) -> str:

@@ -172,6 +172,10 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
     check_mission_sensors(sensing, m.name)
     if sensor_seed is None:
         sensor_seed = 0 if seed is None else int(seed)
+    if sensing is not None:
+        from copterlab.sim.sensing import check_seed
+
+        check_seed(sensor_seed)
     run_dir = out if out is not None else Path("runs") / (
         f"{m.name}-{a.name}-{_time.strftime('%Y%m%d-%H%M%S')}")
     prepare_out(run_dir, force)
