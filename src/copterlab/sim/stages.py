@@ -5,10 +5,10 @@ One physics step runs these stage kernels in this fixed order (docs/architecture
 1. **reference** (at controller samples) — the mission reference at t, or the
    low-battery landing once the battery latch has tripped (the latch reads the bus
    voltage and the state of charge);
-2. **sensors** (every step) — measurements of the true state (``SENSORS_IDEAL``:
-   none; the estimator reads the truth);
-3. **estimator** (every step) — the state the controller sees
-   (``ESTIMATOR_TRUTH``: the true state itself);
+2. **sensors** (every step) — measurements of the true state, with a sensor suite
+   ``SP`` (None: ideal, the stage is pruned from the compiled loop);
+3. **estimator** (every step) — the state the controller sees, with an estimator
+   ``EP`` (None: the true state itself);
 4. **controller** (at controller samples) — reference and estimate → a wrench, or
    actuator commands for a controller that allocates in its own law;
 5. **allocation** — the wrench → actuator commands (rotor throttles or speeds, servo
@@ -45,14 +45,38 @@ from copterlab.dynamics import (
     R_WMAX,
     ROTOR_STRIDE,
     body_penetration,
+    derivative_into,
     gear_penetration,
     state_of_charge,
     supply_voltage,
 )
+from copterlab.estimation.layout import (
+    EO_SIZE,
+    EP_HAS_BARO,
+    EP_HAS_GPS,
+    EP_HAS_RANGE,
+    EP_KIND,
+    ES_SIZE,
+    EST_TRUTH,
+    XE_SIZE,
+)
+from copterlab.estimation.step import estimator_init, estimator_step
 from copterlab.integrate import STATUS_NONFINITE, STATUS_OK, rk4_step
 from copterlab.jit import kernel
 from copterlab.missions.reference import landing_reference, reference_at
 from copterlab.missions.wind import WS_LAST, wind_step
+from copterlab.sensors.kernels import sensors_init, sensors_step
+from copterlab.sensors.pack import (
+    S_BARO,
+    S_GPS,
+    S_RANGE,
+    SP_NR,
+    SP_ON,
+    SS_BARO_DRIFT,
+    SS_BASE_SIZE,
+    SS_GPS_WANDER,
+    Y_BASE_SIZE,
+)
 from copterlab.sim.layout import (
     E_CELLS,
     E_GROUND_ALT,
@@ -109,8 +133,6 @@ from copterlab.sim.layout import (
     Q_CTRL_EVERY,
     Q_DELAY,
     Q_DT,
-    Q_ESTIMATOR,
-    Q_SENSORS,
     Q_SUMMARY,
     SM_FINAL_POS_ERR,
     SM_MAX_ALT_ERR,
@@ -188,20 +210,119 @@ def reference_stage(t: float, x: np.ndarray, u: np.ndarray, Pw: np.ndarray, Rp: 
     return v_bus
 
 
-# --- 2., 3. sensors and estimator (the seams: ideal sensors, truth pass-through) ----------
+# --- 2., 3. sensors and estimator ---------------------------------------------------------
+# The loop runs them only when it is given a sensor suite ``SP`` and an estimator ``EP``
+# (run_steps' optional arguments; None: ideal sensors, the controller reads the truth, and
+# numba prunes these stages from the compiled loop). The bundle's sensor part is
+# [ss | y | xdot] (the sensor state, the measurements, the state derivative the IMU
+# reads), its estimator part [es | xc | eo | origin] (the estimator state, the x-shaped
+# array the controller reads, the estimator's log outputs, the local frame's origin in
+# the sensors' frame): :func:`sensing_parts`.
 @kernel
-def sensors_stage(kind: int, t: float, k: int, x: np.ndarray, ys: np.ndarray) -> None:
-    """Measurements of the true state ``x`` into the sensor part ``ys`` of the bundle.
-    ``SENSORS_IDEAL`` (0) measures nothing: the estimator reads the true state."""
-    return
+def sensing_parts(SP: np.ndarray, nx: int) -> tuple:
+    """Offsets within the bundle's sensor part of ``y`` and ``xdot`` (``ss`` starts at 0),
+    and within the estimator part of ``xc`` and ``eo`` (``es`` starts at 0; the origin
+    follows ``eo``)."""
+    o_y = SS_BASE_SIZE + int(SP[SP_NR])
+    o_xdot = o_y + Y_BASE_SIZE + int(SP[SP_NR])
+    return o_y, o_xdot, ES_SIZE, ES_SIZE + nx
 
 
 @kernel
-def estimator_stage(kind: int, t: float, k: int, x: np.ndarray, ys: np.ndarray,
-                    xe: np.ndarray) -> bool:
-    """Update the estimate in ``xe`` from the measurements ``ys``. Returns whether the
-    controller reads the true state (``ESTIMATOR_TRUTH``, 0) instead of ``xe``."""
-    return True
+def init_sensing(B: np.ndarray, L: np.ndarray, SP: np.ndarray, EP: np.ndarray,
+                 P: np.ndarray, t0: float) -> None:
+    """Start the sensors and the estimator of a fresh bundle (after :func:`init_bundle`):
+    the sensor state from the suite's seed, the derivative the IMU reads first (the
+    start state under its held inputs), the local frame's origin, the estimator from the
+    true start at ``t0`` in the sensors' frame, the controller's input from the truth.
+
+    The origin is where the sensors put the start, as an autopilot sets its origin at
+    the first GPS fix and zeroes its barometer at boot: north and east at the GPS's
+    error then (its wander), down at the barometer's (its drift; the GPS's without a
+    barometer, none with a rangefinder, which measures the true height). The controller
+    reads positions relative to it, so it flies on the errors' change since the start.
+    The truth pass-through has none."""
+    nx = L[L_SIZE_OFFSET + L_X]
+    nu = L[L_SIZE_OFFSET + L_U]
+    x = B[L[L_X] : L[L_X] + nx]
+    u = B[L[L_U] : L[L_U] + nu]
+    ys = B[L[L_YS] : L[L_YS] + L[L_SIZE_OFFSET + L_YS]]
+    est = B[L[L_XE] : L[L_XE] + L[L_SIZE_OFFSET + L_XE]]
+    o_y, o_xdot, o_xc, o_eo = sensing_parts(SP, nx)
+    ss = ys[:o_y]
+    sensors_init(SP, ss)
+    derivative_into(t0, x, u, P, ys[o_xdot : o_xdot + nx])
+    org = est[o_eo + EO_SIZE : o_eo + EO_SIZE + 3]
+    for c in range(3):
+        org[c] = 0.0
+    if int(EP[EP_KIND]) != EST_TRUTH:
+        if SP[SP_ON + S_GPS] > 0.0:
+            for c in range(3):
+                org[c] = ss[SS_GPS_WANDER + c]
+        if SP[SP_ON + S_BARO] > 0.0:
+            org[2] = -ss[SS_BARO_DRIFT]
+        if SP[SP_ON + S_RANGE] > 0.0:
+            org[2] = 0.0
+    xc = est[o_xc : o_xc + nx]
+    for i in range(nx):
+        xc[i] = x[i]
+    for c in range(3):
+        xc[c] = x[c] + org[c]
+    estimator_init(EP, est[:o_xc], xc, t0)
+    for c in range(3):
+        xc[c] = x[c]
+
+
+@kernel
+def sensors_stage(k: int, t: float, x: np.ndarray, SP: np.ndarray, ys: np.ndarray) -> None:
+    """The measurements of step ``k`` (t = k·dt) of the true state ``x`` into the sensor
+    part ``ys`` = [ss | y | xdot] (:func:`copterlab.sensors.kernels.sensors_step`)."""
+    o_y, o_xdot, _, _ = sensing_parts(SP, x.shape[0])
+    sensors_step(k, t, x, ys[o_xdot : o_xdot + x.shape[0]], SP, ys[:o_y],
+                 ys[o_y:o_xdot])
+
+
+@kernel
+def estimator_stage(t: float, x: np.ndarray, SP: np.ndarray, EP: np.ndarray,
+                    ys: np.ndarray, est: np.ndarray) -> None:
+    """The estimate from the measurements in ``ys`` into the estimator part
+    ``est`` = [es | xc | eo]: ``xc`` is ``x`` with slots 0–12 (position, velocity,
+    attitude, body rates) replaced by the estimate
+    (:func:`copterlab.estimation.step.estimator_step`); the rest (rotor speeds, servo
+    angles, charge) stays the truth, and so do the position and velocity channels the
+    board has no sensor for (no GPS: north and east; nor a barometer or rangefinder:
+    down). The controller reads ``xc``."""
+    nx = x.shape[0]
+    o_y, o_xdot, o_xc, o_eo = sensing_parts(SP, nx)
+    xc = est[o_xc : o_xc + nx]
+    for i in range(nx):
+        xc[i] = x[i]
+    estimator_step(t, x, ys[o_y:o_xdot], EP, est[:o_xc], xc[:XE_SIZE],
+                   est[o_eo : o_eo + EO_SIZE])
+    o_org = o_eo + EO_SIZE
+    for c in range(3):
+        xc[c] -= est[o_org + c]
+    # a channel the board cannot measure is the truth's: the pilot who holds it, for the
+    # analyses (a mission refuses such a board: copterlab.sim.sensing)
+    if EP[EP_HAS_GPS] == 0.0:
+        for c in (0, 1, 3, 4):
+            xc[c] = x[c]
+        if EP[EP_HAS_BARO] == 0.0 and EP[EP_HAS_RANGE] == 0.0:
+            xc[2] = x[2]
+            xc[5] = x[5]
+
+
+@kernel
+def log_sensing(j: int, SP: np.ndarray, ys: np.ndarray, est: np.ndarray, nx: int,
+                XEL: np.ndarray) -> None:
+    """Log row ``j`` of the estimate and the estimator's outputs: ``XEL[j]`` =
+    [xc[0:13] | eo] (when ``XEL`` has rows)."""
+    if XEL.shape[0] > 0:
+        o_y, o_xdot, o_xc, o_eo = sensing_parts(SP, nx)
+        for i in range(XE_SIZE):
+            XEL[j, i] = est[o_xc + i]
+        for i in range(EO_SIZE):
+            XEL[j, XE_SIZE + i] = est[o_eo + i]
 
 
 # --- 6. actuators ------------------------------------------------------------------------
@@ -396,7 +517,8 @@ def log_stage(j: int, x: np.ndarray, u: np.ndarray, ref: np.ndarray, flags: int,
 def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np.ndarray,
               C: np.ndarray, Rp: np.ndarray, E: np.ndarray, W: np.ndarray, G: np.ndarray,
               k0: int, n_steps: int, log_every: int, work: np.ndarray, X: np.ndarray,
-              U: np.ndarray, REF: np.ndarray, FLAGS: np.ndarray, T: np.ndarray) -> int:
+              U: np.ndarray, REF: np.ndarray, FLAGS: np.ndarray, T: np.ndarray,
+              SP=None, EP=None, XEL=None, YL=None) -> int:
     """Fly physics steps ``k0 … k0 + n_steps − 1`` (t = k·dt) of the vehicle whose bundle
     is ``B`` (layout ``L``), the stages in the module's order; the bundle carries
     everything from one call to the next, so a run flown in chunks equals one flown
@@ -406,6 +528,14 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
     ``T`` has one row per logged sample (zero rows: nothing is logged); ``X``/``U``/
     ``REF``/``FLAGS`` are written where they have rows; the first row is the state at
     step ``k0``.
+
+    With a sensor suite ``SP`` (:func:`copterlab.sensors.pack_sensors`) and an estimator
+    ``EP`` (:func:`copterlab.estimation.pack_estimator`; the bundle set up by
+    :func:`init_sensing` too) the sensors and estimator stages run every step and the
+    controller reads the estimate; ``XEL`` ((rows, 13 + EO_SIZE)) logs the estimate and
+    the estimator's outputs beside ``T``, ``YL`` ((n_steps or 0, y size)) the
+    measurements of every step. Without them (None, the default) both stages are left
+    out of the compiled loop and the controller reads the true state.
     """
     nx = L[L_SIZE_OFFSET + L_X]
     nu = L[L_SIZE_OFFSET + L_U]
@@ -422,8 +552,6 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
     ys = B[L[L_YS] : L[L_YS] + L[L_SIZE_OFFSET + L_YS]]
     xe = B[L[L_XE] : L[L_XE] + L[L_SIZE_OFFSET + L_XE]]
     S = B[L[L_SM] : L[L_SM] + SM_SIZE]
-    sensors = int(Q[Q_SENSORS])
-    estimator = int(Q[Q_ESTIMATOR])
     dt = Q[Q_DT]
     ctrl_every = int(Q[Q_CTRL_EVERY])
     delay = int(Q[Q_DELAY])
@@ -434,6 +562,10 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
     reference_at(k0 * dt, Rp, ref)
     if n_log > 0:
         log_stage(0, x, u, ref, flags, k0 * dt, X, U, REF, FLAGS, T)
+        if EP is not None:
+            log_sensing(0, SP, ys, xe, nx, XEL)
+    if SP is not None:
+        o_y, o_xdot, _, _ = sensing_parts(SP, nx)
     j = 1
     # k % ctrl_every and (k + 1 − k0) % log_every kept as counters: an integer division
     # a step is a measurable share of a ~1 µs step
@@ -445,14 +577,25 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
         v_bus = 0.0
         if kc == 0:
             v_bus = reference_stage(t, x, u, Pw, Rp, E, ev, ref)
-        sensors_stage(sensors, t, k, x, ys)
-        truth = estimator_stage(estimator, t, k, x, ys, xe)
+        xc = x
+        if SP is not None:
+            sensors_stage(k, t, x, SP, ys)
+            if YL.shape[0] > 0:
+                for i in range(o_xdot - o_y):
+                    YL[k - k0, i] = ys[o_y + i]
+        if EP is not None:
+            estimator_stage(t, x, SP, EP, ys, xe)
+            xc = xe[ES_SIZE : ES_SIZE + nx]
         if kc == 0:
-            xc = x if truth else xe
             flags = controller_step(xc, ref, C, cs, v_bus, wrench, u_cmd)
             flags = allocation_step(wrench, C, cs, v_bus, u_cmd, flags)
             actuator_stage(t, E, ev, nr, delay, u_cmd, u, u_pending)
         plant_stage(t, k, dt, x, u, P, Pw, W, ws, work)
+        if SP is not None:
+            # the IMU's next input: the derivative RK4 took at the step's end (k4, at
+            # x + dt·k3 under the held inputs), no derivative of its own
+            for i in range(nx):
+                ys[o_xdot + i] = work[3, i]
         t_end = t + dt
         if not is_finite(x):
             status = STATUS_NONFINITE
@@ -488,6 +631,8 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
                           or ((stop or last) and j < n_log)):
             jj = j if j < n_log else n_log - 1
             log_stage(jj, x, u, ref, flags, t_end, X, U, REF, FLAGS, T)
+            if EP is not None:
+                log_sensing(jj, SP, ys, xe, nx, XEL)
             j = jj + 1
         if stop:
             break
