@@ -569,9 +569,14 @@ def state_of_charge(x: np.ndarray, P: np.ndarray) -> float:
     return 1.0 - x[k] * (1.0 / P[P_CAPACITY_C])
 
 
-@kernel(inline=True)
+@kernel
 def supply_voltage(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> float:
-    """Loaded bus voltage (V) at state x and throttles u (LiPo sag, or the ideal supply)."""
+    """Loaded bus voltage (V) at state x and throttles u (LiPo sag, or the ideal supply).
+
+    Not inlined at numba's IR level (it was, into each of its three callers): one
+    compiled copy of the bus solve serves the derivative, the reference stage and the
+    electrical log (docs/performance.md, "Cold start": −N s of a cold compile, the
+    closed loop's speed unchanged)."""
     if P[P_SUPPLY_IDEAL] > 0.0:
         return P[P_V_IDEAL]
     nr = count(P, P_N_ROTORS)
@@ -606,7 +611,6 @@ def electrical_log(X: np.ndarray, U: np.ndarray, P: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
 def hover_electrical(speeds: np.ndarray, soc: float, P: np.ndarray) -> np.ndarray:
     """Steady operating point holding rotor ``speeds`` at state of charge ``soc``.
 
@@ -615,26 +619,31 @@ def hover_electrical(speeds: np.ndarray, soc: float, P: np.ndarray) -> np.ndarra
     V_m = I R_m + K_e Ω; the bus sags with the total current, which is solved
     exactly: V² − (E − R_i I_aux) V + R_i Σ V_m I / η = 0 (larger root).
     A NaN voltage means the pack cannot deliver that power at all.
+
+    Plain Python (a few dozen float operations, once a trim): compiled, it was ~0.8 s
+    of a cold ``fly``; Python's float arithmetic is the same IEEE double arithmetic.
     """
     nr = int(P[P_N_ROTORS])
-    kt = P[P_KT]
+    kt = float(P[P_KT])
     out = np.empty(2 + 2 * nr)
     p_motors = 0.0
-    vm = np.empty(nr)
-    im = np.empty(nr)
+    vm = [0.0] * nr
+    im = [0.0] * nr
     for i in range(nr):
         o = P_GLOBAL_SIZE + i * ROTOR_STRIDE
-        im[i] = P[o + R_B] * speeds[i] * speeds[i] / kt + P[P_I0]
-        vm[i] = im[i] * P[P_RM] + kt * speeds[i]
-        p_motors += vm[i] * im[i] / P[P_ESC_ETA]
+        w = float(speeds[i])
+        im[i] = float(P[o + R_B]) * w * w / kt + float(P[P_I0])
+        vm[i] = im[i] * float(P[P_RM]) + kt * w
+        p_motors += vm[i] * im[i] / float(P[P_ESC_ETA])
     if P[P_SUPPLY_IDEAL] > 0.0:
-        v = P[P_V_IDEAL]
+        v = float(P[P_V_IDEAL])
     else:
-        e = P[P_CELLS] * cell_ocv(soc) - P[P_R_INT] * P[P_I_AUX]
-        disc = e * e - 4.0 * P[P_R_INT] * p_motors
-        v = 0.5 * (e + math.sqrt(disc)) if disc >= 0.0 else np.nan
+        e = float(P[P_CELLS]) * float(cell_ocv(float(soc))) - float(P[P_R_INT]) * float(
+            P[P_I_AUX])
+        disc = e * e - 4.0 * float(P[P_R_INT]) * p_motors
+        v = 0.5 * (e + math.sqrt(disc)) if disc >= 0.0 else math.nan
     out[0] = v
-    out[1] = p_motors / v + P[P_I_AUX]
+    out[1] = p_motors / v + float(P[P_I_AUX])
     for i in range(nr):
         out[2 + i] = vm[i] / v
         out[2 + nr + i] = im[i]
@@ -711,20 +720,20 @@ def derivative(t: float, x: np.ndarray, u: np.ndarray, params: np.ndarray) -> np
     return xdot
 
 
-@njit(cache=True)
 def net_wrench(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> np.ndarray:
     """Net force (world, N) and torque (body, N·m) on the vehicle: ``m·v̇_w`` and
-    ``I·ω̇`` (the net torque when ω = 0) — the residuals trim drives to zero."""
-    xdot = derivative(0.0, x, u, P)
-    m = P[P_MASS]
+    ``I·ω̇`` (the net torque when ω = 0) — the residuals trim drives to zero.
+
+    Python around the loop's own compiled :func:`derivative_into` (called with the
+    closed loop's argument types: float64, C-contiguous), so the trim compiles nothing
+    of its own (it was a compiled function of ~6 s of a cold ``fly``)."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    xdot = np.empty_like(x)
+    derivative_into(0.0, x, np.ascontiguousarray(u, dtype=np.float64),
+                    np.ascontiguousarray(P, dtype=np.float64), xdot)
     out = np.empty(6)
-    for k in range(3):
-        out[k] = m * xdot[IDX_VEL + k]
-    I = P[P_INERTIA : P_INERTIA + 9].reshape((3, 3))
-    wd = xdot[IDX_OMEGA : IDX_OMEGA + 3]
-    tq = I @ wd
-    for k in range(3):
-        out[3 + k] = tq[k]
+    out[:3] = P[P_MASS] * xdot[IDX_VEL : IDX_VEL + 3]
+    out[3:] = P[P_INERTIA : P_INERTIA + 9].reshape((3, 3)) @ xdot[IDX_OMEGA : IDX_OMEGA + 3]
     return out
 
 

@@ -161,23 +161,29 @@ def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return q
 
 
-@njit(cache=True)
-def rotmat_to_euler(R: np.ndarray) -> np.ndarray:
-    """ZYX Euler angles (roll, pitch, yaw) in rad of R_wb; pitch in [-π/2, π/2]."""
-    out = np.empty(3)
-    sp = -R[2, 0]
+@kernel
+def rotmat_to_euler_scalar(r00: float, r01: float, r10: float, r11: float, r20: float,
+                           r21: float, r22: float) -> tuple[float, float, float]:
+    """ZYX Euler angles (roll, pitch, yaw) in rad of R_wb given by the entries it needs;
+    pitch in [-π/2, π/2]."""
+    sp = -r20
     if sp > 1.0:
         sp = 1.0
     elif sp < -1.0:
         sp = -1.0
-    cp = math.sqrt(R[0, 0] * R[0, 0] + R[1, 0] * R[1, 0])
-    out[1] = math.atan2(sp, cp)
+    cp = math.sqrt(r00 * r00 + r10 * r10)
+    pitch = math.atan2(sp, cp)
     if cp > _GIMBAL_EPS:
-        out[0] = math.atan2(R[2, 1], R[2, 2])
-        out[2] = math.atan2(R[1, 0], R[0, 0])
-    else:
-        out[0] = 0.0
-        out[2] = math.atan2(-R[0, 1], R[1, 1])
+        return math.atan2(r21, r22), pitch, math.atan2(r10, r00)
+    return 0.0, pitch, math.atan2(-r01, r11)
+
+
+@njit(cache=True)
+def rotmat_to_euler(R: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles (roll, pitch, yaw) in rad of R_wb; pitch in [-π/2, π/2]."""
+    out = np.empty(3)
+    out[0], out[1], out[2] = rotmat_to_euler_scalar(R[0, 0], R[0, 1], R[1, 0], R[1, 1],
+                                                    R[2, 0], R[2, 1], R[2, 2])
     return out
 
 
@@ -190,10 +196,15 @@ def quat_to_euler(q: np.ndarray) -> np.ndarray:
 @njit(cache=True)
 def quats_to_euler(Q: np.ndarray) -> np.ndarray:
     """(n, 3) ZYX Euler angles of each row of an (n, 4) array of unit quaternions
-    (:func:`quat_to_euler` per row, in one compiled call)."""
+    (:func:`quat_to_euler` per row, in one compiled call; written in scalars: a row
+    assigned from an array would bring numba's shape-mismatch message, whose string
+    formatting was most of this function's compile, 1.8 of 2.4 s)."""
     out = np.empty((Q.shape[0], 3))
     for k in range(Q.shape[0]):
-        out[k] = quat_to_euler(Q[k])
+        r00, r01, _, r10, r11, _, r20, r21, r22 = quat_to_rotmat_scalar(
+            Q[k, 0], Q[k, 1], Q[k, 2], Q[k, 3])
+        out[k, 0], out[k, 1], out[k, 2] = rotmat_to_euler_scalar(r00, r01, r10, r11, r20,
+                                                                 r21, r22)
     return out
 
 

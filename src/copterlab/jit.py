@@ -48,8 +48,35 @@ def kernel(fn: Callable | None = None, *, inline: bool = False) -> Callable:
     if inline:
         opts["inline"] = "always"
     if fn is None:
-        return njit(**opts)
-    return njit(**opts)(fn)
+        return lambda f: _one_signature(njit(**opts)(f))
+    return _one_signature(njit(**opts)(fn))
+
+
+def _one_signature(dispatcher):
+    """Compile ``dispatcher`` once for each argument type, not once per constant.
+
+    Called from compiled code with a constant argument (``count(P, P_N_ROTORS)``,
+    ``segment_eval(t, Rp, 2, ref)``), numba types that argument as the literal
+    (``Literal[int](29)``) and compiles the callee again for each constant it is
+    passed (the slot counter four times, the cascade's break check five): the call
+    sites' types are made non-literal before numba looks for a compiled version, so
+    one version (``int64``) serves every caller. The code is the same (LLVM still
+    propagates the constant once it inlines the callee); a kernel never needs a
+    literal argument (no kernel uses ``numba.literally``).
+
+    numba's dispatcher hook is not public API: where it is missing, nothing is
+    changed (the kernels then compile per constant, as before)."""
+    hook = getattr(dispatcher, "get_call_template", None)
+    if hook is None:
+        return dispatcher
+    from numba.core import types
+
+    def get_call_template(args, kws):
+        return hook(tuple(types.unliteral(a) for a in args),
+                    {k: types.unliteral(v) for k, v in kws.items()})
+
+    dispatcher.get_call_template = get_call_template
+    return dispatcher
 
 
 class CompileWatch:

@@ -230,10 +230,10 @@ import sys
 sys.path[:0] = [{tests!r}, {here!r}]
 import numba
 import numpy as np
-import copterlab.sim.closed_loop as core
+import copterlab.sim.stages as core
 from test_determinism import closed_loop_scenario
 X = closed_loop_scenario()
-jit = not numba.config.DISABLE_JIT and hasattr(core._run_chunk, "signatures")
+jit = not numba.config.DISABLE_JIT and hasattr(core.run_steps, "signatures")
 np.savez({out!r}, states=X, jit=jit)
 """
 
@@ -249,9 +249,9 @@ def closed_loop_scenario() -> np.ndarray:
 
 @pytest.mark.nojit
 def test_closed_loop_compiled_and_pure_python_agree(tmp_path):
-    import copterlab.sim.closed_loop as core
+    import copterlab.sim.stages as core
 
-    here_jit = not numba.config.DISABLE_JIT and hasattr(core._run_chunk, "signatures")
+    here_jit = not numba.config.DISABLE_JIT and hasattr(core.run_steps, "signatures")
     X_here = closed_loop_scenario()
     out = tmp_path / "out.npz"
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1" if here_jit else "0"}

@@ -10,8 +10,9 @@ import numpy as np
 
 from copterlab.errors import InputError
 from copterlab.sim.batch import batch_kernel, plan_batch, run_plan, vehicle_arrays
-from copterlab.sim.closed_loop import _run_chunk, closed_loop_run, new_bundle
+from copterlab.sim.closed_loop import closed_loop_run, new_bundle
 from copterlab.sim.layout import Q_SUMMARY, STATUS_NAMES
+from copterlab.sim.stages import run_steps
 
 
 def machine_info() -> dict:
@@ -83,7 +84,7 @@ def run_benchmark(*, airframe: str = "tricopter", mission: str = "hover", n_batc
     def single(n_steps: int):
         return closed_loop_run(ssetup, new_bundle(ssetup), 0, n_steps, 100)
 
-    misses0 = sum(_run_chunk.stats.cache_misses.values()) + sum(
+    misses0 = sum(run_steps.stats.cache_misses.values()) + sum(
         batch_kernel.stats.cache_misses.values())
     t0 = time.perf_counter()
     single(2)
@@ -93,7 +94,7 @@ def run_benchmark(*, airframe: str = "tricopter", mission: str = "hover", n_batc
     t0 = time.perf_counter()
     run_plan(tiny, threads=threads)
     compile_batch = time.perf_counter() - t0
-    compiled = (sum(_run_chunk.stats.cache_misses.values())
+    compiled = (sum(run_steps.stats.cache_misses.values())
                 + sum(batch_kernel.stats.cache_misses.values())) > misses0
 
     best = math.inf

@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from copterlab import logschema as ls
 from copterlab.airframe.model import Airframe
@@ -144,10 +143,12 @@ class LoopOutput:
                           self.time_s[:n], n, self.status, self.bundle)
 
 
-@njit(cache=True)
 def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every):
-    nx = L[L_SIZE_OFFSET + L_X]
-    nu = L[L_SIZE_OFFSET + L_U]
+    # Python, not compiled: a compiled wrapper around run_steps re-optimised and
+    # re-generated the machine code of the whole loop once more (~1 s of a cold compile)
+    # for a handful of allocations a chunk
+    nx = int(L[L_SIZE_OFFSET + L_X])
+    nu = int(L[L_SIZE_OFFSET + L_U])
     n_log = (n_steps + log_every - 1) // log_every + 1  # the last step is always logged
     X = np.empty((n_log, nx))
     T = np.empty(n_log)
