@@ -573,10 +573,10 @@ def state_of_charge(x: np.ndarray, P: np.ndarray) -> float:
 def supply_voltage(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> float:
     """Loaded bus voltage (V) at state x and throttles u (LiPo sag, or the ideal supply).
 
-    Not inlined at numba's IR level (it was, into each of its three callers): one
-    compiled copy of the bus solve serves the derivative, the reference stage and the
-    electrical log (docs/performance.md, "Cold start": −N s of a cold compile, the
-    closed loop's speed unchanged)."""
+    A kernel called by the derivative, the reference stage and the electrical log, not
+    inlined into them at numba's IR level as it was: its body (the bus solve, itself
+    inlined) is compiled once instead of three times (docs/performance.md, "Cold
+    start")."""
     if P[P_SUPPLY_IDEAL] > 0.0:
         return P[P_V_IDEAL]
     nr = count(P, P_N_ROTORS)

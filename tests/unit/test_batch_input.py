@@ -145,3 +145,6 @@ def test_bench_reports_every_key_from_one_run():
         d["montecarlo_samples_per_s"] / d["montecarlo_fly_mission_samples_per_s"])
     assert d["montecarlo_vs_batch_kernel"] == pytest.approx(
         d["montecarlo_samples_per_s"] / d["montecarlo_kernel_samples_per_s"])
+    # the cold first fly, in a fresh cache folder: it compiled, and compiling is part of
+    # its process's wall time
+    assert 0 < d["cold_compile_s"] < d["cold_fly_s"]

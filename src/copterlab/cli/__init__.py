@@ -47,7 +47,7 @@ app.add_typer(budgets.app)  # budget, compare, endurance
 app.add_typer(studies.app)  # montecarlo, sweep
 app.add_typer(export.app)  # export ulog
 app.add_typer(papers.app)  # paper list, paper all, paper ID
-app.add_typer(doctor.app)  # doctor
+app.add_typer(doctor.app)  # doctor, warmup
 app.add_typer(bench.app)  # bench
 
 

@@ -28,6 +28,9 @@ def bench_cmd(
     study_samples: Annotated[int, typer.Option(
         "--study-samples", help="Samples of the timed Monte Carlo study (path, mass ±10 %, "
         "light turbulence).")] = 200,
+    cold: Annotated[bool, typer.Option(
+        "--cold/--no-cold", help="Also time a cold first `copterlab fly path --no-plots` in "
+        "a fresh temporary numba cache folder (cold_compile_s).")] = True,
     as_json: JsonOpt = False,
 ) -> None:
     """Time the compiled closed loop, one vehicle and a batch.
@@ -44,11 +47,14 @@ def bench_cmd(
 
         r = bench(airframe=airframe, n_batch=n_batch, batch_duration_s=batch_duration,
                   repeat=repeat, threads=threads, cli=cli, studies=studies,
-                  study_samples=study_samples)
+                  study_samples=study_samples, cold=cold)
         if cli:
             if "cli_fly_hover_error" in r:
                 err(f"bench: `copterlab fly hover` failed: {r['cli_fly_hover_error']}")
                 return 1
+        if "cold_fly_error" in r:
+            err(f"bench: the cold `copterlab fly path` failed: {r['cold_fly_error']}")
+            return 1
         if as_json:
             emit_json(r)
             return
@@ -70,6 +76,9 @@ def bench_cmd(
             c.print(f"`copterlab fly hover --no-plots --json`, warm: median "
                     f"{r['cli_fly_hover_s']:.2f} s, best {r['cli_fly_hover_min_s']:.2f} s "
                     f"wall ({r['cli_fly_hover_runs']} runs)")
+        if cold:
+            c.print(f"cold first `copterlab fly path --no-plots` (fresh cache folder): "
+                    f"{r['cold_compile_s']:.1f} s compiling, {r['cold_fly_s']:.1f} s wall")
         if studies:
             c.print(f"Monte Carlo, {r['montecarlo_n']} `{r['montecarlo_mission']}` samples "
                     f"({r['montecarlo_wind']} turbulence): {r['montecarlo_samples_per_s']:.1f} "

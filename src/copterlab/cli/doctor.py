@@ -40,3 +40,31 @@ def doctor_cmd(as_json: JsonOpt = False) -> None:
         return 1 if failed else 0
 
     run_command(body)
+
+
+@app.command("warmup")
+def warmup_cmd(as_json: JsonOpt = False) -> None:
+    """Compile every kernel once into the cache (for images and CI).
+
+    Flies the default mission, an open-loop run and a tiny batch so that numba compiles
+    their kernels into the cache folder; later processes load them. Prints what was
+    compiled and how long it took (nothing when the cache is already warm)."""
+
+    def body() -> int:
+        from copterlab.tasks.doctor import warmup
+
+        r = warmup()
+        if as_json:
+            emit_json(r)
+            return 0
+        c = console()
+        for p in r["parts"]:
+            names = ", ".join(k.removeprefix("copterlab.") for k in p["kernels"])
+            c.print(f"{p['what']}: " + (f"compiled {len(p['kernels'])} kernels in "
+                    f"{p['compile_s']:.1f} s ({names})" if p["kernels"] else
+                    f"nothing to compile (cached; {p['wall_s']:.2f} s)"))
+        c.print(f"warmup: {r['compile_s']:.1f} s compiling, {r['wall_s']:.1f} s in all; "
+                f"cache {r['cache_dir']}; {r['fly_cache']}")
+        return 0
+
+    run_command(body)

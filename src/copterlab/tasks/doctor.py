@@ -174,3 +174,63 @@ def doctor_checks() -> list[dict]:
         "fix": "" if browser else "apt-get install chromium (Debian/Ubuntu), or put chromium "
                                   "on PATH"})
     return checks
+
+
+def _warm_fly() -> None:
+    """The kernels of ``copterlab fly`` (and ``trim``): the hover trim, the closed loop and
+    the log's post-processing, on the default mission and airframe."""
+    from copterlab.airframe import load_airframe
+    from copterlab.missions import load_mission
+    from copterlab.sim.flight import fly_mission
+
+    fly_mission(load_airframe("tricopter"), load_mission("path"))
+
+
+def _warm_simulate() -> None:
+    """The open-loop integrator of ``copterlab simulate``."""
+    from copterlab.airframe import load_airframe
+    from copterlab.sim import simulate_open_loop
+    from copterlab.trim import hover_trim
+
+    a = load_airframe("tricopter")
+    t = hover_trim(a)
+    simulate_open_loop(a, t.state(), t.inputs, 0.01)
+
+
+def _warm_batch() -> None:
+    """The parallel batch kernel of Monte Carlo studies, sweeps and ``simulate_batch``."""
+    from copterlab.airframe import load_airframe
+    from copterlab.sim.batch import plan_batch, run_plan
+
+    run_plan(plan_batch(load_airframe("tricopter"), "hover", n=2, duration_s=0.002))
+
+
+WARMUP_PARTS = (("fly", _warm_fly), ("simulate", _warm_simulate), ("batch", _warm_batch))
+
+
+def warmup() -> dict:
+    """Compile every kernel the commands use, once, into this cache folder (for images and
+    CI: later processes load them). Returns {cache_dir, compile_s, wall_s, parts: [{what,
+    compile_s, wall_s, kernels}], fly_cache: doctor's warm-cache detail}; ``kernels`` are
+    the top-level kernels each part compiled (none when the cache was already warm). What
+    each part compiled is recorded as a command would (:func:`copterlab.jit.record_compile`),
+    so ``doctor`` then reports the flight kernels warm."""
+    import os
+    import time
+
+    from copterlab.jit import cache_state, record_compile, watch_compiles
+
+    parts = []
+    t_all = time.perf_counter()
+    for what, run in WARMUP_PARTS:
+        t0 = time.perf_counter()
+        with watch_compiles() as watch:
+            run()
+        record_compile(what, watch)
+        parts.append({"what": what, "compile_s": round(watch.seconds, 3),
+                      "wall_s": round(time.perf_counter() - t0, 3),
+                      "kernels": [f"{m}.{q}" for m, q in watch.kernels]})
+    return {"cache_dir": os.environ.get("NUMBA_CACHE_DIR"),
+            "compile_s": round(sum(p["compile_s"] for p in parts), 3),
+            "wall_s": round(time.perf_counter() - t_all, 3), "parts": parts,
+            "fly_cache": cache_state("fly")[1]}

@@ -1,0 +1,107 @@
+"""What the cold compile compiles: one version of each kernel, nothing a flight does not
+need twice, and `copterlab warmup` filling the cache that `doctor` then reports warm."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numba
+import numpy as np
+import pytest
+
+from copterlab.jit import kernel
+
+jit_on = pytest.mark.skipif(numba.config.DISABLE_JIT, reason="needs numba's compiler")
+
+
+@kernel
+def _slot(P, i):
+    return P[i]
+
+
+@kernel
+def _sum_slots(P):
+    # three call sites, two of them with a constant argument
+    return _slot(P, 0) + _slot(P, 3) + _slot(P, int(P[1]))
+
+
+@jit_on
+def test_a_kernel_called_with_constants_compiles_once():
+    """numba would type the constants as literals and compile `_slot` once per constant;
+    the kernel decorator makes every call site share the int64 version."""
+    P = np.arange(5.0)
+    assert _sum_slots(P) == 0.0 + 3.0 + 1.0
+    assert [str(t) for t in _slot.signatures[0]] == ["array(float64, 1d, C)", "int64"]
+    assert len(_slot.signatures) == 1
+
+
+def _kernel_signatures() -> dict[str, list]:
+    from numba.core.registry import CPUDispatcher
+
+    out = {}
+    for name, mod in list(sys.modules.items()):
+        if not name.startswith("copterlab"):
+            continue
+        for attr, obj in list(vars(mod).items()):
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == name:
+                out[f"{name}.{attr}"] = list(obj.signatures)
+    return out
+
+
+@jit_on
+def test_a_flight_compiles_each_kernel_for_one_signature():
+    """After a trim and a mission flight (and its log's post-processing), every copterlab
+    kernel that ran has exactly one compiled version: the trim calls the loop's own
+    derivative with the loop's argument types, and no kernel is compiled per constant or
+    per array layout."""
+    from copterlab.airframe import load_airframe
+    from copterlab.dynamics import derivative_into
+    from copterlab.missions import load_mission
+    from copterlab.sim.flight import fly_mission
+
+    res = fly_mission(load_airframe("tricopter"), load_mission("hover"))
+    assert res.passed
+    sigs = _kernel_signatures()
+    several = {k: [tuple(map(str, s)) for s in v] for k, v in sigs.items() if len(v) > 1}
+    assert not several, several
+    assert len(derivative_into.signatures) == 1
+
+
+def _cli(args, env, timeout=1200):
+    return subprocess.run([sys.executable, "-m", "copterlab", *args], capture_output=True,
+                          text=True, env=env, timeout=timeout)
+
+
+@jit_on
+def test_warmup_fills_a_cold_cache_and_doctor_reports_it_warm(tmp_path):
+    """`copterlab warmup` in an empty cache folder compiles the flight, open-loop and batch
+    kernels and records them; `doctor` then says the flight kernels are warm, and a second
+    warmup compiles nothing."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    d = json.loads(_cli(["doctor", "--json"], env).stdout)
+    fly = next(c for c in d["checks"] if c["name"] == "flight kernels")
+    assert fly["status"] == "warn" and fly["detail"].startswith("cold")
+
+    r = _cli(["warmup", "--json"], env)
+    assert r.returncode == 0, r.stderr
+    w = json.loads(r.stdout)
+    parts = {p["what"]: p for p in w["parts"]}
+    assert set(parts) == {"fly", "simulate", "batch"}
+    assert "copterlab.dynamics.derivative_into" in parts["fly"]["kernels"]
+    assert "copterlab.sim.stages.run_steps" in parts["fly"]["kernels"]
+    assert "copterlab.sim.batch.batch_kernel" in parts["batch"]["kernels"]
+    assert all(p["compile_s"] > 0 for p in parts.values())
+    assert w["compile_s"] == pytest.approx(sum(p["compile_s"] for p in parts.values()),
+                                           abs=0.01)
+    assert w["fly_cache"].startswith("warm")
+
+    d = json.loads(_cli(["doctor", "--json"], env).stdout)
+    fly = next(c for c in d["checks"] if c["name"] == "flight kernels")
+    assert fly["status"] == "ok" and fly["detail"].startswith("warm"), fly
+
+    again = json.loads(_cli(["warmup", "--json"], env).stdout)
+    assert [p["kernels"] for p in again["parts"]] == [[], [], []]
+    assert again["compile_s"] == 0
