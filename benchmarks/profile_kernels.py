@@ -18,11 +18,13 @@ import time
 
 os.environ.setdefault("NUMBA_NRT_STATS", "1")
 
+import copterlab  # noqa: E402,F401,I001  (before numba: it points numba's cache at its own
+# source-keyed folder; imported after numba it did not, and the kernels were cached beside
+# the sources, where a kernel whose callee changed in another file loads stale)
 import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 from numba.core.runtime import rtsys  # noqa: E402
 
-import copterlab  # noqa: E402,F401  (first: it points numba's cache at its own folder)
 from copterlab.control.cascade import REF_SIZE  # noqa: E402
 from copterlab.control.step import allocation_step, controller_step  # noqa: E402
 from copterlab.dynamics import derivative_into, supply_voltage  # noqa: E402

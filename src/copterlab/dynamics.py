@@ -292,7 +292,7 @@ def pack_params(
 BODY_BOUND_MARGIN_M = 1e-9
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def _body_may_touch(P: np.ndarray, pos_d: float, r20: float, r21: float, r22: float) -> bool:
     """False when no body contact point can be in the ground: each one's penetration
     pos_d + r20 x + r21 y + r22 z is at most pos_d + √(r20² + r21²)·max √(x² + y²)
@@ -562,21 +562,20 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
             xdot[k] = 0.0
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def state_of_charge(x: np.ndarray, P: np.ndarray) -> float:
     """Battery state of charge (0..1) from the charge-used state."""
     k = IDX_ROTOR + count(P, P_N_ROTORS) + count(P, P_N_SERVOS)
     return 1.0 - x[k] * (1.0 / P[P_CAPACITY_C])
 
 
-@kernel
+@kernel(forceinline=True)
 def supply_voltage(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> float:
     """Loaded bus voltage (V) at state x and throttles u (LiPo sag, or the ideal supply).
 
-    A kernel called by the derivative, the reference stage and the electrical log, not
-    inlined into them at numba's IR level as it was: its body (the bus solve, itself
-    inlined) is compiled once instead of three times (docs/performance.md, "Cold
-    start")."""
+    Compiled once and inlined by LLVM into the derivative, the reference stage and the
+    electrical log; inlined at numba's IR level as it was, its body (the bus solve) was
+    typed and lowered three times (docs/performance.md, "Cold start")."""
     if P[P_SUPPLY_IDEAL] > 0.0:
         return P[P_V_IDEAL]
     nr = count(P, P_N_ROTORS)
@@ -737,7 +736,7 @@ def net_wrench(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> np.ndarray:
     return out
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def _deepest_point(x: np.ndarray, P: np.ndarray, first: int, n: int) -> float:
     """Deepest of the ``n`` contact points packed from slot ``first`` below the ground
     plane (m; -inf for none)."""

@@ -37,14 +37,28 @@ from pathlib import Path
 from numba import njit
 
 
-def kernel(fn: Callable | None = None, *, inline: bool = False) -> Callable:
+def kernel(fn: Callable | None = None, *, inline: bool = False,
+           forceinline: bool = False) -> Callable:
     """Compile ``fn`` as a hot-path kernel (see the module docstring).
 
     ``@kernel(inline=True)`` inlines it into its callers at numba's IR level
     (``inline="always"``): for small kernels on the derivative's critical path,
     where a call's argument marshalling (seven words an array) and register
-    spills cost more than the work."""
-    opts = dict(cache=True, _nrt=False, error_model="numpy")
+    spills cost more than the work. numba then types and lowers the body again at
+    every call site, so a large one inlined into several callers is compiled
+    several times (docs/performance.md, "Cold start").
+
+    ``@kernel(forceinline=True)`` compiles it once, as its own kernel, and marks it
+    LLVM ``alwaysinline``: LLVM inlines it into each caller when the caller's module
+    is optimised, which is much cheaper than numba's IR inlining; the run-time
+    result is the same inlined code.
+
+    Kernels get no C-callable wrapper (``no_cfunc_wrapper``: nothing takes a kernel's
+    address; the wrapper was generated and optimised for each one) and set
+    ``forceinline`` explicitly (numba passes an unset one on from the caller being
+    compiled, so what a kernel compiled as would depend on which caller came first)."""
+    opts = dict(cache=True, _nrt=False, error_model="numpy", no_cfunc_wrapper=True,
+                forceinline=forceinline)
     if inline:
         opts["inline"] = "always"
     if fn is None:

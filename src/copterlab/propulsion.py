@@ -60,7 +60,7 @@ def prop_coeffs(ct: float, cp: float, diameter_m: float, rho: float) -> tuple[fl
 # (copterlab/jit.py).
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def cell_ocv(soc: float) -> float:
     """Open-circuit voltage (V) of one LiPo cell at state of charge ``soc`` (0..1, clamped).
 
@@ -98,7 +98,7 @@ ESC_LIMIT_MOTORING = 3  # I_m = +I_lim
 ESC_LIMIT_BRAKING = 4  # I_m = −I_lim
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def esc_state(throttle: float, v_bus: float, emf_v: float, rm: float, i_limit: float,
               pwm: int, brake_on_stop: bool) -> tuple[int, float]:
     """(ESC_* class, duty d_e that sets the motor voltage d_e·V) of one ESC at ``v_bus``,
@@ -145,7 +145,7 @@ def esc_currents(throttle: float, v_bus: float, speed_rad_s: float, ke: float, r
     return i_m, de * i_m * (1.0 / eta if i_m >= 0.0 else eta)
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def _bus_pass(throttle: np.ndarray, speed_rad_s: np.ndarray, v: float, emf_v: float,
               r_int: float, i_aux: float, ke: float, rm: float, i_limit: float,
               eta: float, inv_eta: float, pwm: int, brake_on_stop: bool) -> tuple[float, int]:
@@ -186,7 +186,7 @@ def _bus_pass(throttle: np.ndarray, speed_rad_s: np.ndarray, v: float, emf_v: fl
     return (b + math.sqrt(disc)) / (2.0 * a), sig
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def _bus_signature(throttle: np.ndarray, speed_rad_s: np.ndarray, v: float, ke: float,
                    rm: float, i_limit: float, pwm: int, brake_on_stop: bool) -> int:
     """The classification :func:`_bus_pass` would make at voltage ``v`` (no solve)."""
@@ -198,7 +198,7 @@ def _bus_signature(throttle: np.ndarray, speed_rad_s: np.ndarray, v: float, ke: 
     return sig
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def bus_voltage(throttle: np.ndarray, speed_rad_s: np.ndarray, emf_v: float, r_int: float,
                 i_aux: float, ke: float, rm: float, i_limit: float, eta: float, pwm: int,
                 brake_on_stop: bool) -> float:
