@@ -171,9 +171,9 @@ def cached_overloads(dispatcher) -> int | None:
         return None
 
 
-# what a cold compile of a flight's kernels took on the reference machine (2 vCPUs,
+# what a cold compile of a flight's kernels takes on the reference machine (2 vCPUs,
 # docs/performance.md), said until this machine has measured its own
-DEFAULT_COMPILE_S = 40.0
+DEFAULT_COMPILE_S = 20.0
 _TIMES = "compile_s.json"  # beside the source-keyed cache folders: outlives an upgrade
 _KERNELS = "copterlab-kernels.json"  # in the cache folder: what a command compiled there
 

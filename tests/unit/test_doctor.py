@@ -142,7 +142,7 @@ def test_flight_kernels_row_says_whether_the_cache_is_warm(tmp_path, monkeypatch
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
     row = doctor_checks.check_flight_kernels()
     assert row["status"] == "warn" and "no fly has compiled" in row["detail"]
-    assert "about 40 s" in row["fix"]
+    assert f"about {jit.DEFAULT_COMPILE_S:.0f} s" in row["fix"]
     # a kernel listed whose on-disk index holds a version for this machine: warm
     monkeypatch.setattr(jit, "cached_overloads", lambda d: 1)
     watch = jit.CompileWatch()

@@ -14,6 +14,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+from copterlab.jit import DEFAULT_COMPILE_S
+
 KERNELS = '''
 from numba import njit
 
@@ -110,7 +112,8 @@ def test_compile_time_estimate(tmp_path, monkeypatch):
     assert not (cache.parent / "compile_s.json").exists()
     watch.seconds, watch.kernels = 37.25, [("copterlab.sim.closed_loop", "_run_chunk")]
     jit.record_compile("fly", watch)
-    assert jit.expected_compile_s() == 37.25 and jit.expected_compile_s("bench") == 40.0
+    assert jit.expected_compile_s() == 37.25
+    assert jit.expected_compile_s("bench") == jit.DEFAULT_COMPILE_S
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache.parent / "fedcba98"))  # an upgrade
     assert jit.expected_compile_s() == 37.25
     assert jit.cache_state()[0] is False  # but its kernels are not compiled there
@@ -149,7 +152,7 @@ def test_fly_progress_says_when_it_compiles(tmp_path):
         return json.loads(res.stdout)
 
     cold = run()
-    compiling = "compiling the flight kernels — first run only, about 40 s"
+    compiling = f"compiling the flight kernels — first run only, about {DEFAULT_COMPILE_S:.0f} s"
     assert cold["calls"] == [[0.0, 1.0, "flying demo"], [0.25, 1.0, "flying demo"],
                              [0.25, 1.0, compiling], [0.25, 1.0, "flying demo"],
                              [1.0, 1.0, "flying demo"]]
