@@ -1,7 +1,9 @@
 """The decorator of copterlab's allocation-free hot-path kernels (below layer 0: every
 module that compiles kernels imports it).
 
-``@kernel`` is ``numba.njit(cache=True, _nrt=False, error_model="numpy")``:
+``@kernel`` is ``numba.njit(cache=True, _nrt=False, error_model="numpy")`` (plus the
+compile-time settings of :func:`kernel`: no C-callable wrapper, ``forceinline`` set,
+one compiled version per argument type):
 
 * ``_nrt=False`` (a private numba option) compiles without numba's reference
   counting. The kernels allocate nothing and return no array, so the arrays
