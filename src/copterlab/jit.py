@@ -1,7 +1,9 @@
 """The decorator of copterlab's allocation-free hot-path kernels (below layer 0: every
 module that compiles kernels imports it).
 
-``@kernel`` is ``numba.njit(cache=True, _nrt=False, error_model="numpy")``:
+``@kernel`` is ``numba.njit(cache=True, _nrt=False, error_model="numpy")`` (plus the
+compile-time settings of :func:`kernel`: no C-callable wrapper, ``forceinline`` set,
+one compiled version per argument type):
 
 * ``_nrt=False`` (a private numba option) compiles without numba's reference
   counting. The kernels allocate nothing and return no array, so the arrays
@@ -37,19 +39,60 @@ from pathlib import Path
 from numba import njit
 
 
-def kernel(fn: Callable | None = None, *, inline: bool = False) -> Callable:
+def kernel(fn: Callable | None = None, *, inline: bool = False,
+           forceinline: bool = False) -> Callable:
     """Compile ``fn`` as a hot-path kernel (see the module docstring).
 
     ``@kernel(inline=True)`` inlines it into its callers at numba's IR level
     (``inline="always"``): for small kernels on the derivative's critical path,
     where a call's argument marshalling (seven words an array) and register
-    spills cost more than the work."""
-    opts = dict(cache=True, _nrt=False, error_model="numpy")
+    spills cost more than the work. numba then types and lowers the body again at
+    every call site, so a large one inlined into several callers is compiled
+    several times (docs/performance.md, "Cold start").
+
+    ``@kernel(forceinline=True)`` compiles it once, as its own kernel, and marks it
+    LLVM ``alwaysinline``: LLVM inlines it into each caller when the caller's module
+    is optimised, which is much cheaper than numba's IR inlining; the run-time
+    result is the same inlined code.
+
+    Kernels get no C-callable wrapper (``no_cfunc_wrapper``: nothing takes a kernel's
+    address; the wrapper was generated and optimised for each one) and set
+    ``forceinline`` explicitly (numba passes an unset one on from the caller being
+    compiled, so what a kernel compiled as would depend on which caller came first)."""
+    opts = dict(cache=True, _nrt=False, error_model="numpy", no_cfunc_wrapper=True,
+                forceinline=forceinline)
     if inline:
         opts["inline"] = "always"
     if fn is None:
-        return njit(**opts)
-    return njit(**opts)(fn)
+        return lambda f: _one_signature(njit(**opts)(f))
+    return _one_signature(njit(**opts)(fn))
+
+
+def _one_signature(dispatcher):
+    """Compile ``dispatcher`` once for each argument type, not once per constant.
+
+    Called from compiled code with a constant argument (``count(P, P_N_ROTORS)``,
+    ``segment_eval(t, Rp, 2, ref)``), numba types that argument as the literal
+    (``Literal[int](29)``) and compiles the callee again for each constant it is
+    passed (the slot counter four times, the cascade's break check five): the call
+    sites' types are made non-literal before numba looks for a compiled version, so
+    one version (``int64``) serves every caller. The code is the same (LLVM still
+    propagates the constant once it inlines the callee); a kernel never needs a
+    literal argument (no kernel uses ``numba.literally``).
+
+    numba's dispatcher hook is not public API: where it is missing, nothing is
+    changed (the kernels then compile per constant, as before)."""
+    hook = getattr(dispatcher, "get_call_template", None)
+    if hook is None:
+        return dispatcher
+    from numba.core import types
+
+    def get_call_template(args, kws):
+        return hook(tuple(types.unliteral(a) for a in args),
+                    {k: types.unliteral(v) for k, v in kws.items()})
+
+    dispatcher.get_call_template = get_call_template
+    return dispatcher
 
 
 class CompileWatch:
@@ -130,9 +173,9 @@ def cached_overloads(dispatcher) -> int | None:
         return None
 
 
-# what a cold compile of a flight's kernels took on the reference machine (2 vCPUs,
+# what a cold compile of a flight's kernels takes on the reference machine (2 vCPUs,
 # docs/performance.md), said until this machine has measured its own
-DEFAULT_COMPILE_S = 40.0
+DEFAULT_COMPILE_S = 20.0
 _TIMES = "compile_s.json"  # beside the source-keyed cache folders: outlives an upgrade
 _KERNELS = "copterlab-kernels.json"  # in the cache folder: what a command compiled there
 

@@ -51,7 +51,7 @@ app.add_typer(export.app)  # export ulog
 app.add_typer(logs.app)  # log show, log compare, identify
 app.add_typer(papers.app)  # paper list, paper all, paper ID
 app.add_typer(sitl.app)  # sitl
-app.add_typer(doctor.app)  # doctor
+app.add_typer(doctor.app)  # doctor, warmup
 app.add_typer(bench.app)  # bench
 
 

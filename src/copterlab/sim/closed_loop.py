@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from copterlab import logschema as ls
 from copterlab.airframe.model import Airframe
@@ -165,10 +164,12 @@ class LoopOutput:
                           self.samples)
 
 
-@njit(cache=True)
 def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every):
-    nx = L[L_SIZE_OFFSET + L_X]
-    nu = L[L_SIZE_OFFSET + L_U]
+    # Python, not compiled: a compiled wrapper around run_steps re-optimised and
+    # re-generated the machine code of the whole loop once more (~1 s of a cold compile)
+    # for a handful of allocations a chunk
+    nx = int(L[L_SIZE_OFFSET + L_X])
+    nu = int(L[L_SIZE_OFFSET + L_U])
     n_log = (n_steps + log_every - 1) // log_every + 1  # the last step is always logged
     X = np.empty((n_log, nx))
     T = np.empty(n_log)
@@ -182,11 +183,11 @@ def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every):
     return X, U, REF, FLAGS, T, j
 
 
-@njit(cache=True)
 def _run_chunk_sensing(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every, SP, EP,
                        log_samples):
-    nx = L[L_SIZE_OFFSET + L_X]
-    nu = L[L_SIZE_OFFSET + L_U]
+    # Python, as _run_chunk: the board's arrays and the estimate's log beside the rest
+    nx = int(L[L_SIZE_OFFSET + L_X])
+    nu = int(L[L_SIZE_OFFSET + L_U])
     n_log = (n_steps + log_every - 1) // log_every + 1
     X = np.empty((n_log, nx))
     T = np.empty(n_log)
