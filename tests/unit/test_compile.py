@@ -9,33 +9,44 @@ import subprocess
 import sys
 
 import numba
-import numpy as np
 import pytest
-
-from copterlab.jit import kernel
 
 jit_on = pytest.mark.skipif(numba.config.DISABLE_JIT, reason="needs numba's compiler")
 
 
+_CONSTANTS_SCRIPT = """
+import numpy as np
+from copterlab.jit import kernel
+
 @kernel
 def _slot(P, i):
     return P[i]
-
 
 @kernel
 def _sum_slots(P):
     # three call sites, two of them with a constant argument
     return _slot(P, 0) + _slot(P, 3) + _slot(P, int(P[1]))
 
+P = np.arange(5.0)
+assert _sum_slots(P) == 0.0 + 3.0 + 1.0
+print([[str(t) for t in sig] for sig in _slot.signatures])
+"""
+
 
 @jit_on
-def test_a_kernel_called_with_constants_compiles_once():
+def test_a_kernel_called_with_constants_compiles_once(tmp_path):
     """numba would type the constants as literals and compile `_slot` once per constant;
-    the kernel decorator makes every call site share the int64 version."""
-    P = np.arange(5.0)
-    assert _sum_slots(P) == 0.0 + 3.0 + 1.0
-    assert [str(t) for t in _slot.signatures[0]] == ["array(float64, 1d, C)", "int64"]
-    assert len(_slot.signatures) == 1
+    the kernel decorator makes every call site share the int64 version. (In a fresh
+    process and cache folder: a cached `_sum_slots` would load without compiling `_slot`
+    at all.)"""
+    script = tmp_path / "constants.py"
+    script.write_text(_CONSTANTS_SCRIPT)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.strip().replace("'", '"')) == [
+        ["array(float64, 1d, C)", "int64"]]
 
 
 def _kernel_signatures() -> dict[str, list]:
@@ -57,6 +68,8 @@ def test_a_flight_compiles_each_kernel_for_one_signature():
     kernel that ran has exactly one compiled version: the trim calls the loop's own
     derivative with the loop's argument types, and no kernel is compiled per constant or
     per array layout."""
+    from numba.core import types
+
     from copterlab.airframe import load_airframe
     from copterlab.dynamics import derivative_into
     from copterlab.missions import load_mission
@@ -65,7 +78,17 @@ def test_a_flight_compiles_each_kernel_for_one_signature():
     res = fly_mission(load_airframe("tricopter"), load_mission("hover"))
     assert res.passed
     sigs = _kernel_signatures()
-    several = {k: [tuple(map(str, s)) for s in v] for k, v in sigs.items() if len(v) > 1}
+    # a kernel with optional board arguments (run_steps' SP, EP, …) has one version
+    # without a board (omitted or None) and one with: group by which arguments are arrays
+    several = {}
+    for k, v in sigs.items():
+        groups: dict[tuple, list] = {}
+        for sig in v:
+            groups.setdefault(tuple(isinstance(t, types.Array) for t in sig), []).append(
+                tuple(map(str, sig)))
+        for g in groups.values():
+            if len(g) > 1:
+                several[k] = g
     assert not several, several
     assert len(derivative_into.signatures) == 1
 
