@@ -35,7 +35,7 @@ LAYERS: dict[str, int] = {
     "control": 6,
     "missions": 7,
     "sim": 8, "sweep": 8,
-    "io": 9,
+    "io": 9, "envs": 9,  # gymnasium environments on the closed loop (sim)
     "plots": 10, "report": 10, "papers": 10,
     "tasks": 11,
     "cli": 12, "__main__": 12,

@@ -59,6 +59,7 @@ REF_NAMES = REFERENCE
 # --- controller kinds and modes ---
 CTRL_CASCADE = 1
 CTRL_LQR = 2
+CTRL_COMMAND = 3  # an outside command into the cascade's inner loops (control/command.py)
 MODE_POSITION = 0
 MODE_ATTITUDE = 1
 
@@ -145,7 +146,7 @@ def _opened(C: np.ndarray, cs: np.ndarray, point: int, value: float) -> float:
 
 
 @kernel
-def _rate_wrench(x: np.ndarray, oc0: float, oc1: float, oc2: float, thrust: float,
+def rate_wrench(x: np.ndarray, oc0: float, oc1: float, oc2: float, thrust: float,
                  C: np.ndarray, cs: np.ndarray, wrench: np.ndarray) -> None:
     """Rate PID → body torques (with ``ω × Iω``); writes (thrust, torques) to ``wrench``
     (``WR_*`` of :mod:`copterlab.sim.layout`: thrust along −z_b in N, torques in N·m)."""
@@ -260,6 +261,19 @@ def cascade_wrench(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray
     if thrust < 0.0:
         thrust = 0.0
 
+    attitude_wrench(x, r20, r21, r22, d0, d1, d2, d3, ref[REF_YAW_RATE], thrust, C, cs,
+                    wrench)
+
+
+@kernel
+def attitude_wrench(x: np.ndarray, r20: float, r21: float, r22: float, d0: float, d1: float,
+                    d2: float, d3: float, yr: float, thrust: float, C: np.ndarray,
+                    cs: np.ndarray, wrench: np.ndarray) -> None:
+    """The attitude loop and the rate loop: the desired attitude ``q_des = (d0, d1, d2,
+    d3)`` (body → world) with the yaw-rate feed-forward ``yr`` (rad/s about the world
+    down axis; ``r2*`` the last row of the current R_wb) → body-rate commands →
+    the wrench, with the collective ``thrust`` (N) passed through."""
+    qw, qx, qy, qz = x[IDX_QUAT], x[IDX_QUAT + 1], x[IDX_QUAT + 2], x[IDX_QUAT + 3]
     # attitude error in the body frame, q⁻¹ ⊗ q_des, and rate commands
     e0, e1, e2, e3 = quat_mul_scalar(qw, -qx, -qy, -qz, d0, d1, d2, d3)
     sgn = 2.0 if e0 >= 0.0 else -2.0
@@ -267,7 +281,6 @@ def cascade_wrench(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray
     oc1 = C[C_ATT_KP + 1] * sgn * e2
     oc2 = C[C_ATT_KP + 2] * sgn * e3
     # yaw-rate feed-forward about the world down axis, expressed in the body
-    yr = ref[REF_YAW_RATE]
     oc0 += r20 * yr
     oc1 += r21 * yr
     oc2 += r22 * yr
@@ -276,7 +289,7 @@ def cascade_wrench(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray
                   min(max(oc1, -C[C_RATE_MAX + 1]), C[C_RATE_MAX + 1]))
     oc2 = _opened(C, cs, BREAK_ATTITUDE + 2,
                   min(max(oc2, -C[C_RATE_MAX + 2]), C[C_RATE_MAX + 2]))
-    _rate_wrench(x, oc0, oc1, oc2, thrust, C, cs, wrench)
+    rate_wrench(x, oc0, oc1, oc2, thrust, C, cs, wrench)
 
 
 @kernel

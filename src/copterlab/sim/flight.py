@@ -164,18 +164,35 @@ class MissionRun:
 def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=None,
                 gains=None, design_airframe: Airframe | None = None, dt: float = DEFAULT_DT,
                 limits: GuardLimits | None = None, design_ctrl=None,
-                design_trim_inputs: np.ndarray | None = None) -> MissionRun:
+                design_trim_inputs: np.ndarray | None = None,
+                air_start_m: float | None = None) -> MissionRun:
     """Set ``mission`` up for ``airframe`` as :func:`fly_mission` flies it (arguments as
     there). ``design_ctrl`` / ``design_trim_inputs``: the controller and the design
-    airframe's hover-trim inputs when already built (a study reuses the nominal ones)."""
+    airframe's hover-trim inputs when already built (a study reuses the nominal ones).
+    ``air_start_m``: start hovering (the hover trim state, heading north) with the CoM
+    this high instead of at rest on the gear — for a mission with ``start = "air"``; its
+    landing lands on the gear's resting altitude."""
     from copterlab.missions import compile_mission
     from copterlab.trim import hover_trim
 
     limits = GuardLimits() if limits is None else limits
     trim = hover_trim(airframe)
     x0 = ground_start_state(airframe, trim)
-    h0 = -x0[IDX_POS + 2]
-    compiled = compile_mission(mission, start_altitude_m=h0, start_yaw_rad=0.0)
+    h_rest = -x0[IDX_POS + 2]
+    if air_start_m is None:
+        h0 = h_rest
+        compiled = compile_mission(mission, start_altitude_m=h0, start_yaw_rad=0.0)
+    else:
+        if mission.start != "air":
+            raise InputError(f"air_start_m: {mission.name} starts on the ground (start = "
+                             "'ground'); an air start needs start = 'air'")
+        if not (math.isfinite(air_start_m) and air_start_m > h_rest):
+            raise InputError(f"air_start_m: must be above the resting altitude {h_rest:g} m, "
+                             f"got {air_start_m!r}")
+        h0 = float(air_start_m)
+        x0 = trim.state(altitude_m=h0)
+        compiled = compile_mission(mission, start_altitude_m=h0, start_yaw_rad=0.0,
+                                   ground_altitude_m=h_rest)
     design = airframe if design_airframe is None else design_airframe
     if (design.n_rotors, design.n_servos, design.has_propulsion) != (
             airframe.n_rotors, airframe.n_servos, airframe.has_propulsion):

@@ -71,25 +71,27 @@ _SPEC_PCT = re.compile(rf"^(?:±|\+-)\s*({_NUM})\s*%$")
 _SPEC_FN = re.compile(rf"^(normal|uniform)\(\s*({_NUM})\s*,\s*({_NUM})\s*\)$")
 
 
-def parse_spec(spec: str, key: str) -> tuple[str, float, float]:
+def parse_spec(spec: str, key: str, option: str = "--vary") -> tuple[str, float, float]:
     """``±10%`` / ``+-10%`` (uniform, multiplicative), ``normal(mu,sigma)`` and
-    ``uniform(a,b)`` (additive offsets, SI units)."""
+    ``uniform(a,b)`` (additive offsets, SI units); errors name ``option`` and ``key``."""
+    if not isinstance(spec, str):
+        raise InputError(f"{option} {key}: a SPEC is a string, got {spec!r}")
     s = spec.strip()
     m = _SPEC_PCT.match(s)
     if m:
         p = float(m.group(1)) / 100.0
         if not (0 <= p < 1):
-            raise InputError(f"--vary {key}: {spec!r}: the percentage must be in [0, 100)")
+            raise InputError(f"{option} {key}: {spec!r}: the percentage must be in [0, 100)")
         return "pct", p, 0.0
     m = _SPEC_FN.match(s)
     if m:
         a, b = float(m.group(2)), float(m.group(3))
         if m.group(1) == "normal" and b < 0:
-            raise InputError(f"--vary {key}: {spec!r}: sigma must be >= 0")
+            raise InputError(f"{option} {key}: {spec!r}: sigma must be >= 0")
         if m.group(1) == "uniform" and b < a:
-            raise InputError(f"--vary {key}: {spec!r}: uniform(a,b) needs a <= b")
+            raise InputError(f"{option} {key}: {spec!r}: uniform(a,b) needs a <= b")
         return m.group(1), a, b
-    raise InputError(f"--vary {key}: cannot read {spec!r}; expected ±P%, +-P%, "
+    raise InputError(f"{option} {key}: cannot read {spec!r}; expected ±P%, +-P%, "
                      "normal(mu,sigma) or uniform(a,b)")
 
 
@@ -121,6 +123,19 @@ def parse_grid(items: list[str]) -> tuple[tuple[str, tuple[float, ...]], ...]:
     return tuple(out)
 
 
+def draw_spec(parsed: tuple[str, float, float], base: float,
+              rng: np.random.Generator) -> float:
+    """One value of a parsed SPEC (:func:`parse_spec`) about the nominal ``base``, drawn
+    from ``rng`` (one draw: ``uniform`` for ±P% and uniform(a,b), ``normal`` for
+    normal(mu,sigma))."""
+    kind, a, b = parsed
+    if kind == "pct":
+        return base * rng.uniform(1.0 - a, 1.0 + a)
+    if kind == "normal":
+        return base + rng.normal(a, b)
+    return base + rng.uniform(a, b)
+
+
 def sample_values(study: Study, index: int, nominal: dict[str, float]) -> tuple[dict, int]:
     """Parameter values and turbulence seed of sample ``index`` (depends on (seed, index))."""
     if study.grid:
@@ -131,14 +146,7 @@ def sample_values(study: Study, index: int, nominal: dict[str, float]) -> tuple[
     rng = np.random.default_rng(child)
     vals = {}
     for key, spec in study.vary:
-        kind, a, b = parse_spec(spec, key)
-        base = nominal[key]
-        if kind == "pct":
-            vals[key] = base * rng.uniform(1.0 - a, 1.0 + a)
-        elif kind == "normal":
-            vals[key] = base + rng.normal(a, b)
-        else:
-            vals[key] = base + rng.uniform(a, b)
+        vals[key] = draw_spec(parse_spec(spec, key), nominal[key], rng)
     wind_seed = int(rng.integers(0, 2**31 - 1))
     return vals, wind_seed
 

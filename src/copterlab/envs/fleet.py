@@ -1,0 +1,203 @@
+"""N vehicles of one task, stepped by one compiled call (layer 9).
+
+A :class:`Fleet` holds every vehicle's packed arrays as ``[vehicle, slot]`` rows (a
+vehicle's row is contiguous): its bundle (:mod:`copterlab.sim.layout`), plant,
+controller and wind parameters, patched per episode by the domain randomisation
+(:func:`copterlab.sim.batch.patch_vehicle`, the batch's own patcher). One agent step
+writes each vehicle's command into its controller state
+(:mod:`copterlab.control.command`) and flies ``steps_per_action`` physics steps of
+every vehicle with :func:`copterlab.sim.stages.run_steps` — the stages a single run
+and a batch fly — in parallel over the cores (:func:`fly`, the one caller of the loop).
+The single environment is a fleet of one, so a vector vehicle equals the single
+environment with the same seed and actions bit for bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from copterlab.control.cascade import REF_SIZE
+from copterlab.control.command import CS_CMD
+from copterlab.envs.task import GUARD_PENALTY, TOUCHDOWN_BONUS, Task, observe, reward
+from copterlab.missions.reference import reference_at
+from copterlab.missions.wind import W_SEED
+from copterlab.sim.batch import patch_vehicle
+from copterlab.sim.layout import (
+    EV_TOUCHDOWN,
+    EV_VZ_TOUCHDOWN,
+    GR_KIND,
+    L_CS,
+    L_EV,
+    L_GR,
+    L_REF,
+    L_SM,
+    L_TOTAL,
+    L_X,
+    L_XE,
+    SM_STATUS,
+    STATUS_GUARD,
+    STATUS_LANDED,
+    STATUS_NONFINITE,
+)
+from copterlab.sim.stages import init_bundle, run_steps
+from copterlab.sim.sweep import draw_spec
+from copterlab.units import mah_to_coulomb
+
+
+@njit(cache=True, parallel=True)
+def _fly_kernel(B, L, Q, P, Pw, C, Rp, E, W, G, k, n_steps, active, work, X, U, REF, FL, T):
+    """``n_steps`` physics steps of every active vehicle (rows of the ``[vehicle, slot]``
+    arrays), from its own step counter ``k[i]``, in parallel; nothing is logged (the
+    zero-row log arrays are shared and never written)."""
+    for i in prange(B.shape[0]):
+        if active[i]:
+            run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
+                      work[i], X, U, REF, FL, T)
+
+
+class Fleet:
+    """``n`` vehicles of ``task``; :meth:`reset` and :meth:`step` work on all or a mask."""
+
+    def __init__(self, task: Task, n: int) -> None:
+        s = task.run.setup
+        af = task.airframe
+        self.task = task
+        self.n = n
+        self.setup = s
+        self.L = s.L
+        nx = s.x0.size
+
+        def rows(a: np.ndarray) -> np.ndarray:
+            return np.repeat(np.asarray(a, dtype=float)[None, :], n, axis=0)
+
+        self.P, self.C, self.W = rows(s.P), rows(s.C), rows(s.W)
+        self.Pw = self.P.copy()
+        self.B = np.zeros((n, int(s.L[L_TOTAL])))
+        self.k = np.zeros(n, dtype=np.int64)  # physics step of each vehicle's episode
+        self.steps = np.zeros(n, dtype=np.int64)  # agent steps of each vehicle's episode
+        self.last_action = np.zeros((n, task.n_act))
+        self.touched = np.zeros(n, dtype=bool)  # touchdown already seen this episode
+        self.values = np.zeros((n, len(task.randomize)))  # this episode's drawn values
+        self.wind_seed = np.zeros(n, dtype=np.int64)
+        self._work = np.empty((n, 5, nx))
+        self._logs = (np.empty((0, nx)), np.empty((0, s.u0.size)), np.empty((0, REF_SIZE)),
+                      np.empty(0, dtype=np.int64), np.empty(0))
+        L = s.L
+        self._o_x, self._o_ref = int(L[L_X]), int(L[L_REF])
+        self._o_cmd = int(L[L_CS]) + CS_CMD
+        self._o_sm, self._o_gr, self._o_ev = int(L[L_SM]), int(L[L_GR]), int(L[L_EV])
+        self._nx = nx
+        self._wmax = np.array([r.speed_max_rad_s for r in af.rotors])
+        lo = np.array([sv.angle_min_rad for sv in af.servos])
+        hi = np.array([sv.angle_max_rad for sv in af.servos])
+        self._servo_mid, self._servo_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+
+    # --- episodes ---------------------------------------------------------------------
+    def reset_vehicle(self, i: int, rng: np.random.Generator) -> None:
+        """Start vehicle ``i``'s episode: draw its randomised parameters (in the order
+        given, then the turbulence seed) from ``rng``, patch its packed arrays, set up its
+        bundle with the same init kernel as every closed-loop run."""
+        t, s = self.task, self.setup
+        draws = [draw_spec(parsed, base, rng) for _, parsed, base in t.randomize]
+        wind_seed = int(rng.integers(0, 2**31 - 1))
+        self.P[i] = s.P
+        self.C[i] = s.C
+        self.W[i] = s.W
+        x0 = s.x0.copy()
+        if draws:
+            vals = np.array(draws, dtype=float).reshape(-1, 1)
+            if t.capacity_col >= 0:
+                vals[t.capacity_col] = mah_to_coulomb(vals[t.capacity_col])
+            patch_vehicle(0, self.P[i], self.C[i], self.W[i], x0, t.ov_tgt, t.ov_idx,
+                          t.ov_op, t.ov_col, vals, t.fix_inertia)
+        self.W[i, W_SEED] = wind_seed
+        self.Pw[i] = self.P[i]
+        init_bundle(self.B[i], self.L, x0, s.u0, s.cs0)
+        reference_at(0.0, s.Rp, self.B[i, self._o_ref : self._o_ref + REF_SIZE])
+        self.k[i] = 0
+        self.steps[i] = 0
+        self.last_action[i] = 0.0
+        self.touched[i] = False
+        self.values[i] = draws
+        self.wind_seed[i] = wind_seed
+
+    # --- one agent step -------------------------------------------------------------------
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Hold the (checked, clipped) ``actions`` (n, n_act) for one agent step of every
+        vehicle in ``active`` (None: all); returns (reward, terminated, truncated), each
+        (n,), zero/False outside ``active``."""
+        t = self.task
+        if active is None:
+            sel = slice(None)
+            active = np.ones(self.n, dtype=bool)
+        else:
+            sel = active
+        self.B[sel, self._o_cmd : self._o_cmd + t.n_act] = t.physical_command(actions[sel])
+        fly(self, active, t.steps_per_action)
+        self.k[sel] += t.steps_per_action
+        self.steps[sel] += 1
+        self.last_action[sel] = actions[sel]
+        status = self.B[:, self._o_sm + SM_STATUS]
+        stopped = (status == STATUS_GUARD) | (status == STATUS_NONFINITE)
+        terminated = active & (stopped | (status == STATUS_LANDED))
+        truncated = active & ~terminated & (self.steps >= t.episode_steps)
+        r = np.zeros(self.n)
+        x = observed_states(self)
+        ref = self.B[:, self._o_ref : self._o_ref + REF_SIZE]
+        with np.errstate(invalid="ignore", over="ignore"):
+            r[sel] = reward(x[sel], ref[sel])
+        r[active & stopped] = GUARD_PENALTY
+        td = active & ~self.touched & (self.B[:, self._o_ev + EV_TOUCHDOWN] > 0.0)
+        if np.any(td) and t.touchdown_max_m_s is not None:
+            v = np.abs(self.B[td, self._o_ev + EV_VZ_TOUCHDOWN])
+            r[td] += TOUCHDOWN_BONUS * np.minimum(1.0, t.touchdown_max_m_s
+                                                  / np.maximum(v, 1e-12))
+        self.touched |= td
+        return r, terminated, truncated
+
+    # --- what the agent sees and the caller may read --------------------------------------
+    def observations(self) -> np.ndarray:
+        """Every vehicle's observation (n, n_obs), float32 in [-1, 1]."""
+        return observe(self.task, observed_states(self),
+                       self.B[:, self._o_ref : self._o_ref + REF_SIZE], self.last_action,
+                       self._wmax, self._servo_mid, self._servo_half)
+
+    def true_states(self) -> np.ndarray:
+        """Every vehicle's true state (n, n_x), a view."""
+        return self.B[:, self._o_x : self._o_x + self._nx]
+
+    def references(self) -> np.ndarray:
+        """Every vehicle's held reference (n, REF_SIZE), a view."""
+        return self.B[:, self._o_ref : self._o_ref + REF_SIZE]
+
+    def infos(self) -> dict[str, np.ndarray]:
+        """Per-vehicle info arrays: time (s), loop status (``STATUS_*``), guard kind
+        (``GUARD_*``, 0 none), whether the vehicle has touched down and its touchdown
+        speed (m/s down; 0 before a touchdown)."""
+        ev = self.B[:, self._o_ev + EV_TOUCHDOWN] > 0.0
+        return {"time_s": self.k * self.setup.dt,
+                "status": self.B[:, self._o_sm + SM_STATUS].astype(np.int64),
+                "guard": self.B[:, self._o_gr + GR_KIND].astype(np.int64),
+                "touchdown": ev,
+                "touchdown_speed_m_s": np.where(ev, self.B[:, self._o_ev + EV_VZ_TOUCHDOWN],
+                                                0.0)}
+
+
+def fly(fleet: Fleet, active: np.ndarray, n_steps: int) -> None:
+    """Fly ``n_steps`` physics steps of the ``active`` vehicles in place: the one call of
+    the closed loop's compiled stages from the environments."""
+    s = fleet.setup
+    _fly_kernel(fleet.B, s.L, s.Q, fleet.P, fleet.Pw, fleet.C, s.Rp, s.E, fleet.W, s.G,
+                fleet.k, int(n_steps), active, fleet._work, *fleet._logs)
+
+
+def observed_states(fleet: Fleet) -> np.ndarray:
+    """The state each vehicle's agent observes (n, n_x): the seam between the true state
+    and the estimate. ``sensors="ideal"``: the true state. With the sensor and estimator
+    stages wired into the loop, a sensor profile reads the estimator's state part
+    (``L_XE``) instead — the one place that changes."""
+    part = L_X if fleet.task.sensors == "ideal" else L_XE
+    o = int(fleet.L[part])
+    return fleet.B[:, o : o + fleet._nx]
