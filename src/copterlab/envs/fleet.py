@@ -14,6 +14,7 @@ environment with the same seed and actions bit for bit.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -43,6 +44,12 @@ from copterlab.sim.layout import (
 from copterlab.sim.stages import init_bundle, run_steps
 from copterlab.sim.sweep import draw_spec
 from copterlab.units import mah_to_coulomb
+
+# Below this many vehicles an agent step (tens of µs a vehicle) is too short for the
+# threads' start and join: measured on this project's 2-core machine under load, 1
+# vehicle took 1.1–1.5 ms a step on 2 OpenMP threads and 0.08 ms on one
+# (docs/performance.md).
+PARALLEL_MIN_VEHICLES = 256
 
 
 @njit(cache=True, parallel=True)
@@ -187,10 +194,19 @@ class Fleet:
 
 def fly(fleet: Fleet, active: np.ndarray, n_steps: int) -> None:
     """Fly ``n_steps`` physics steps of the ``active`` vehicles in place: the one call of
-    the closed loop's compiled stages from the environments."""
+    the closed loop's compiled stages from the environments. A fleet smaller than
+    :data:`PARALLEL_MIN_VEHICLES` runs on one thread (numba's current count above)."""
     s = fleet.setup
-    _fly_kernel(fleet.B, s.L, s.Q, fleet.P, fleet.Pw, fleet.C, s.Rp, s.E, fleet.W, s.G,
-                fleet.k, int(n_steps), active, fleet._work, *fleet._logs)
+    threads = numba.get_num_threads()
+    one = fleet.n < PARALLEL_MIN_VEHICLES and threads > 1
+    if one:
+        numba.set_num_threads(1)
+    try:
+        _fly_kernel(fleet.B, s.L, s.Q, fleet.P, fleet.Pw, fleet.C, s.Rp, s.E, fleet.W, s.G,
+                    fleet.k, int(n_steps), active, fleet._work, *fleet._logs)
+    finally:
+        if one:
+            numba.set_num_threads(threads)
 
 
 def observed_states(fleet: Fleet) -> np.ndarray:

@@ -44,7 +44,9 @@ from copterlab.airframe.model import IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_ROTOR, ID
 from copterlab.control.cascade import REF_POS, REF_VEL, REF_YAW
 from copterlab.control.command import COMMAND_MODES, build_command_controller, command_size
 from copterlab.errors import CopterlabError, InputError
+from copterlab.frames import quat_to_rotmat_scalar
 from copterlab.integrate import DEFAULT_DT
+from copterlab.jit import kernel
 from copterlab.sim.flight import MissionRun, mission_run, resting_altitude
 from copterlab.sim.layout import GuardLimits
 from copterlab.sim.paths import OP_ADD, OP_SCALE, TGT_C, TGT_P, TGT_W, patch_table
@@ -53,6 +55,7 @@ from copterlab.units import G0
 TASKS = ("hover", "waypoints", "land")
 ACTIONS = tuple(COMMAND_MODES)
 DEFAULT_EPISODE_S = {"hover": 10.0, "waypoints": None, "land": None}  # None: the mission's
+LAND_SETTLE_S = 2.0  # a mission that lands is flown this long past its planned end
 DEFAULT_DT_CONTROL = 0.02  # s: the agent acts at 50 Hz; the inner loops run at the gains' rate
 LAND_START_M = 1.0  # the land task starts hovering with the CoM this high
 
@@ -328,7 +331,7 @@ def make_task(task: str, *, airframe="tricopter", sensors: str = "ideal", wind=N
                       limits=GuardLimits(), design_ctrl=ctrl,
                       air_start_m=LAND_START_M if task == "land" else None)
     if episode_s is None:
-        episode_s = DEFAULT_EPISODE_S[task] or run.duration
+        episode_s = DEFAULT_EPISODE_S[task] or mission_episode_s(run)
     episode_s = _number("episode_s", episode_s)
     episode_steps = max(1, math.ceil(episode_s / dt_control - 1e-9))
     u_trim = hover_trim(af).inputs
@@ -345,53 +348,103 @@ def make_task(task: str, *, airframe="tricopter", sensors: str = "ideal", wind=N
                 fix_inertia=rnd[5], capacity_col=rnd[6])
 
 
+def mission_episode_s(run: MissionRun) -> float:
+    """The episode that flies a whole mission: its planned duration, plus
+    :data:`LAND_SETTLE_S` when it lands (the loop stops 1 s after the touchdown)."""
+    return run.duration + (LAND_SETTLE_S if run.mission.land is not None else 0.0)
+
+
 def observe(task: Task, x: np.ndarray, ref: np.ndarray, last_action: np.ndarray,
             wmax: np.ndarray, servo_mid: np.ndarray, servo_half: np.ndarray) -> np.ndarray:
     """Observations (n, n_obs) float32 in [-1, 1] from states ``x`` (n, n_x), the held
-    references ``ref`` (n, REF_SIZE) and the last actions (n, n_act); a non-finite state
-    observes as zeros where it is not finite."""
-    af = task.airframe
-    nr, ns = af.n_rotors, af.n_servos
-    n = x.shape[0]
-    q = x[:, IDX_QUAT : IDX_QUAT + 4]
-    w, qx, qy, qz = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    out = np.empty((n, task.n_obs))
-    out[:, 0:3] = np.tanh((x[:, IDX_POS : IDX_POS + 3] - ref[:, REF_POS : REF_POS + 3])
-                          / OBS_POS_M)
-    out[:, 3:6] = np.tanh((x[:, IDX_VEL : IDX_VEL + 3] - ref[:, REF_VEL : REF_VEL + 3])
-                          / OBS_VEL_M_S)
-    R = out[:, 6:15]
-    R[:, 0] = 1.0 - 2.0 * (qy * qy + qz * qz)
-    R[:, 1] = 2.0 * (qx * qy - w * qz)
-    R[:, 2] = 2.0 * (qx * qz + w * qy)
-    R[:, 3] = 2.0 * (qx * qy + w * qz)
-    R[:, 4] = 1.0 - 2.0 * (qx * qx + qz * qz)
-    R[:, 5] = 2.0 * (qy * qz - w * qx)
-    R[:, 6] = 2.0 * (qx * qz - w * qy)
-    R[:, 7] = 2.0 * (qy * qz + w * qx)
-    R[:, 8] = 1.0 - 2.0 * (qx * qx + qy * qy)
-    out[:, 15:18] = np.tanh(x[:, IDX_OMEGA : IDX_OMEGA + 3] / OBS_RATE_RAD_S)
-    o = 18
-    out[:, o : o + nr] = 2.0 * x[:, IDX_ROTOR : IDX_ROTOR + nr] / wmax - 1.0
-    o += nr
-    out[:, o : o + ns] = (x[:, IDX_ROTOR + nr : IDX_ROTOR + nr + ns] - servo_mid) / servo_half
-    o += ns
-    out[:, o : o + 3] = np.tanh(ref[:, REF_VEL : REF_VEL + 3] / OBS_VEL_M_S)
-    yaw = np.arctan2(R[:, 3], R[:, 0])
-    out[:, o + 3] = np.remainder(yaw - ref[:, REF_YAW] + np.pi, 2.0 * np.pi) / np.pi - 1.0
-    out[:, o + 4] = np.tanh((-x[:, IDX_POS + 2] - task.ground_alt_m) / OBS_HEIGHT_M)
-    out[:, o + 5 :] = last_action
-    np.nan_to_num(out, copy=False, nan=0.0, posinf=1.0, neginf=-1.0)
-    np.clip(out, -1.0, 1.0, out=out)
-    return out.astype(np.float32)
+    references ``ref`` (n, REF_SIZE) and the last actions (n, n_act), in the order of
+    :func:`observation_names`; a non-finite entry observes as 0 (±inf as ±1)."""
+    out = np.empty((x.shape[0], task.n_obs), dtype=np.float32)
+    observe_rows(x, ref, last_action, task.airframe.n_rotors, task.airframe.n_servos, wmax,
+                 servo_mid, servo_half, task.ground_alt_m, out)
+    return out
 
 
 def reward(x: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """The per-step tracking reward (n,), in [0, 1]: ``exp(−‖p − p_ref‖ / 0.5 m) ·
-    (1 − ½ tanh(‖v − v_ref‖ / 1 m/s)) · (1 − ½ tanh(‖ω_b‖ / π rad/s))``; the guard
-    penalty and the touchdown bonus are the fleet's (docs/rl.md)."""
-    dp = np.linalg.norm(x[:, IDX_POS : IDX_POS + 3] - ref[:, REF_POS : REF_POS + 3], axis=1)
-    dv = np.linalg.norm(x[:, IDX_VEL : IDX_VEL + 3] - ref[:, REF_VEL : REF_VEL + 3], axis=1)
-    dw = np.linalg.norm(x[:, IDX_OMEGA : IDX_OMEGA + 3], axis=1)
-    return (np.exp(-dp / REWARD_POS_M) * (1.0 - 0.5 * np.tanh(dv / REWARD_VEL_M_S))
-            * (1.0 - 0.5 * np.tanh(dw / REWARD_RATE_RAD_S)))
+    (1 − ½ tanh(‖v − v_ref‖ / 1 m/s)) · (1 − ½ tanh(‖ω_b‖ / π rad/s))`` (NaN for a
+    non-finite state); the guard penalty and the touchdown bonus are the fleet's
+    (docs/rl.md)."""
+    out = np.empty(x.shape[0])
+    reward_rows(x, ref, out)
+    return out
+
+
+# ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
+# (copterlab/jit.py).
+
+
+@kernel
+def _squash(v: float) -> float:
+    """A value into [-1, 1]: NaN → 0, ±inf → ±1, else clipped."""
+    if v != v:
+        return 0.0
+    return min(1.0, max(-1.0, v))
+
+
+@kernel
+def observe_rows(X: np.ndarray, REF: np.ndarray, LA: np.ndarray, nr: int, ns: int,
+                 wmax: np.ndarray, servo_mid: np.ndarray, servo_half: np.ndarray,
+                 ground_alt: float, out: np.ndarray) -> None:
+    """Row i of ``out`` (n, n_obs): the observation of state ``X[i]``, reference
+    ``REF[i]`` and last action ``LA[i]`` (see :func:`observe`)."""
+    for i in range(X.shape[0]):
+        x = X[i]
+        ref = REF[i]
+        o = out[i]
+        for c in range(3):
+            o[c] = _squash(math.tanh((x[IDX_POS + c] - ref[REF_POS + c]) / OBS_POS_M))
+            o[3 + c] = _squash(math.tanh((x[IDX_VEL + c] - ref[REF_VEL + c]) / OBS_VEL_M_S))
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_rotmat_scalar(
+            x[IDX_QUAT], x[IDX_QUAT + 1], x[IDX_QUAT + 2], x[IDX_QUAT + 3])
+        o[6] = _squash(r00)
+        o[7] = _squash(r01)
+        o[8] = _squash(r02)
+        o[9] = _squash(r10)
+        o[10] = _squash(r11)
+        o[11] = _squash(r12)
+        o[12] = _squash(r20)
+        o[13] = _squash(r21)
+        o[14] = _squash(r22)
+        for c in range(3):
+            o[15 + c] = _squash(math.tanh(x[IDX_OMEGA + c] / OBS_RATE_RAD_S))
+        k = 18
+        for r in range(nr):
+            o[k + r] = _squash(2.0 * x[IDX_ROTOR + r] / wmax[r] - 1.0)
+        k += nr
+        for j in range(ns):
+            o[k + j] = _squash((x[IDX_ROTOR + nr + j] - servo_mid[j]) / servo_half[j])
+        k += ns
+        for c in range(3):
+            o[k + c] = _squash(math.tanh(ref[REF_VEL + c] / OBS_VEL_M_S))
+        e = math.atan2(r10, r00) - ref[REF_YAW]
+        e -= 2.0 * math.pi * math.floor((e + math.pi) / (2.0 * math.pi))  # into [-π, π)
+        o[k + 3] = _squash(e / math.pi)
+        o[k + 4] = _squash(math.tanh((-x[IDX_POS + 2] - ground_alt) / OBS_HEIGHT_M))
+        k += 5
+        for a in range(LA.shape[1]):
+            o[k + a] = LA[i, a]
+
+
+@kernel
+def reward_rows(X: np.ndarray, REF: np.ndarray, out: np.ndarray) -> None:
+    """``out[i]``: the tracking reward of state ``X[i]`` against ``REF[i]`` (see
+    :func:`reward`)."""
+    for i in range(X.shape[0]):
+        x = X[i]
+        ref = REF[i]
+        dp = 0.0
+        dv = 0.0
+        dw = 0.0
+        for c in range(3):
+            dp += (x[IDX_POS + c] - ref[REF_POS + c]) ** 2
+            dv += (x[IDX_VEL + c] - ref[REF_VEL + c]) ** 2
+            dw += x[IDX_OMEGA + c] ** 2
+        out[i] = (math.exp(-math.sqrt(dp) / REWARD_POS_M)
+                  * (1.0 - 0.5 * math.tanh(math.sqrt(dv) / REWARD_VEL_M_S))
+                  * (1.0 - 0.5 * math.tanh(math.sqrt(dw) / REWARD_RATE_RAD_S)))
