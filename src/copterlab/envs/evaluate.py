@@ -5,11 +5,13 @@ with a policy (observation → action), logs the true state and the held referen
 every agent step, and evaluates the task's mission requirements on that log with the
 function that judges ``fly_mission`` (:func:`copterlab.sim.flight.mission_outcome`):
 hover altitude error, cross-track and yaw errors, touchdown speed, landing drift, tilt.
-:func:`evaluation_env` builds the environment that flies the whole mission.
+:func:`evaluation_env` builds the environment that flies the whole mission;
+:func:`attitude_pd_policy` is a hand-written baseline to compare a learned policy with.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -17,6 +19,7 @@ import numpy as np
 
 from copterlab.envs.single import CopterEnv
 from copterlab.envs.task import make_task, mission_episode_s
+from copterlab.errors import InputError
 from copterlab.sim.flight import loop_exit_status, mission_outcome
 from copterlab.sim.layout import EV_SIZE, GR_SIZE, L_EV, L_GR
 
@@ -84,3 +87,35 @@ def fly_policy(env: CopterEnv, policy: Callable[[np.ndarray], np.ndarray], *,
         events=bundle[int(L[L_EV]) : int(L[L_EV]) + EV_SIZE], status=status)
     return PolicyFlight(t, states, ref, np.array(A).reshape(-1, env.task.n_act), np.array(RW),
                         status, passed, reqs, guard, ev)
+
+
+def attitude_pd_policy(task, *, kp_m: tuple[float, float, float] = (1.5, 1.5, 4.0),
+                       kd_m: tuple[float, float, float] = (2.0, 2.0, 4.0)
+                       ) -> Callable[[np.ndarray], np.ndarray]:
+    """A hand-written baseline for the ``attitude`` action: PD on the observed position
+    and velocity errors (gains in 1/s² and 1/s, north, east, down) → a desired
+    acceleration → collective thrust, roll and pitch (small-angle, in the heading
+    frame), yaw held on the reference. It reads only the observation (inverting its
+    tanh scales), so it checks the observation and action conventions end to end."""
+    from copterlab.envs.task import OBS_POS_M, OBS_VEL_M_S
+    from copterlab.units import G0
+
+    if task.action != "attitude":
+        raise InputError(f"action: the PD baseline commands attitude, the task has "
+                         f"{task.action!r}")
+    names = task.obs_names
+    i_yaw = names.index("yaw_err")
+    kp, kd = np.asarray(kp_m, dtype=float), np.asarray(kd_m, dtype=float)
+    tilt = float(task.cmd_hi[1])
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        o = np.clip(np.asarray(obs, dtype=float), -0.999999, 0.999999)
+        acc = -kp * np.arctanh(o[0:3]) * OBS_POS_M - kd * np.arctanh(o[3:6]) * OBS_VEL_M_S
+        yaw = math.atan2(o[9], o[6])  # R_wb[1, 0], R_wb[0, 0]
+        c, s = math.cos(yaw), math.sin(yaw)
+        forward, right = c * acc[0] + s * acc[1], -s * acc[0] + c * acc[1]
+        ref_yaw = math.remainder(yaw - o[i_yaw] * math.pi, 2.0 * math.pi)
+        return np.array([-acc[2] / G0, right / G0 / tilt, -forward / G0 / tilt,
+                         ref_yaw / math.pi])
+
+    return policy

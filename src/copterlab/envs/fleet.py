@@ -155,13 +155,13 @@ class Fleet:
         ref = self.B[:, self._o_ref : self._o_ref + REF_SIZE]
         with np.errstate(invalid="ignore", over="ignore"):
             r[sel] = reward(x[sel], ref[sel])
-        r[active & stopped] = GUARD_PENALTY
         td = active & ~self.touched & (self.B[:, self._o_ev + EV_TOUCHDOWN] > 0.0)
         if np.any(td) and t.touchdown_max_m_s is not None:
             v = np.abs(self.B[td, self._o_ev + EV_VZ_TOUCHDOWN])
             r[td] += TOUCHDOWN_BONUS * np.minimum(1.0, t.touchdown_max_m_s
                                                   / np.maximum(v, 1e-12))
         self.touched |= td
+        r[active & stopped] = GUARD_PENALTY  # a crash at touchdown earns no bonus
         return r, terminated, truncated
 
     # --- what the agent sees and the caller may read --------------------------------------
