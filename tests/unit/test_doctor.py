@@ -14,7 +14,8 @@ from copterlab.cli import app
 RUNNER = CliRunner()
 REQUIRED = {"python", "numpy", "scipy", "numba", "typer", "rich", "control", "matplotlib",
             "numba compiles", "numba cache"}
-OPTIONAL = {"plotly", "pyarrow", "pandas", "dask", "sympy", "hypothesis", "chromium"}
+OPTIONAL = {"plotly", "pyarrow", "pandas", "dask", "gymnasium", "sympy", "hypothesis",
+            "chromium"}
 
 
 def doctor(*args: str):

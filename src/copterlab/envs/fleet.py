@@ -16,11 +16,13 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from gymnasium.utils import seeding
 from numba import njit, prange
 
 from copterlab.control.cascade import REF_SIZE
 from copterlab.control.command import CS_CMD
 from copterlab.envs.task import GUARD_PENALTY, TOUCHDOWN_BONUS, Task, observe, reward
+from copterlab.errors import InputError
 from copterlab.missions.reference import reference_at
 from copterlab.missions.wind import W_SEED
 from copterlab.sim.batch import patch_vehicle
@@ -67,6 +69,9 @@ class Fleet:
     """``n`` vehicles of ``task``; :meth:`reset` and :meth:`step` work on all or a mask."""
 
     def __init__(self, task: Task, n: int) -> None:
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise InputError(f"num_envs: must be a whole number >= 1, got {n!r}")
+        n = int(n)
         s = task.run.setup
         af = task.airframe
         self.task = task
@@ -87,6 +92,7 @@ class Fleet:
         self.touched = np.zeros(n, dtype=bool)  # touchdown already seen this episode
         self.values = np.zeros((n, len(task.randomize)))  # this episode's drawn values
         self.wind_seed = np.zeros(n, dtype=np.int64)
+        self.rngs: list[np.random.Generator | None] = [None] * n  # the vector envs' own
         self._work = np.empty((n, 5, nx))
         self._logs = (np.empty((0, nx)), np.empty((0, s.u0.size)), np.empty((0, REF_SIZE)),
                       np.empty(0, dtype=np.int64), np.empty(0))
@@ -128,6 +134,14 @@ class Fleet:
         self.touched[i] = False
         self.values[i] = draws
         self.wind_seed[i] = wind_seed
+
+    def reset_seeded(self, i: int, seed: int | None = None) -> None:
+        """:meth:`reset_vehicle` from vehicle ``i``'s own generator, created (or
+        recreated from ``seed``) as gymnasium's ``Env.reset(seed=...)`` creates one, so
+        a vector vehicle draws what a single env with that seed draws."""
+        if seed is not None or self.rngs[i] is None:
+            self.rngs[i], _ = seeding.np_random(seed)
+        self.reset_vehicle(i, self.rngs[i])
 
     # --- one agent step -------------------------------------------------------------------
     def step(self, actions: np.ndarray, active: np.ndarray | None = None

@@ -23,7 +23,6 @@ from functools import cache
 from typing import Any
 
 import numpy as np
-from gymnasium.utils import seeding
 
 from copterlab.envs.fleet import Fleet
 from copterlab.envs.single import scalar_infos, task_spaces
@@ -43,19 +42,15 @@ class FleetVecEnv:
     """
 
     def __init__(self, task: str = "hover", num_envs: int = 1, **kwargs: Any) -> None:
-        if (isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer)
-                or num_envs < 1):
-            raise InputError(f"num_envs: must be a whole number >= 1, got {num_envs!r}")
         self.task = make_task(task, **kwargs)
-        self.num_envs = int(num_envs)
-        self.fleet = Fleet(self.task, self.num_envs)
+        self.fleet = Fleet(self.task, num_envs)
+        self.num_envs = self.fleet.n
         self.observation_space, self.action_space = task_spaces(self.task)
         self.render_mode = None
         self.metadata: dict[str, Any] = {"render_modes": []}
         self.reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         self._seeds: list[int | None] = [None] * self.num_envs
         self._options: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._actions: np.ndarray | None = None
 
     # --- seeding (SB3: seeds take effect at the next reset) --------------------------------
@@ -73,16 +68,11 @@ class FleetVecEnv:
         self._options = [dict(opts) for _ in range(self.num_envs)] if isinstance(opts, dict) \
             else [dict(o) for o in opts]
 
-    def _reset_one(self, i: int, seed: int | None) -> None:
-        if seed is not None or self._rngs[i] is None:
-            self._rngs[i], _ = seeding.np_random(seed)
-        self.fleet.reset_vehicle(i, self._rngs[i])
-
     # --- the VecEnv API ------------------------------------------------------------------
     def reset(self) -> np.ndarray:
         """Reset every vehicle; returns the first observations (n, n_obs)."""
         for i in range(self.num_envs):
-            self._reset_one(i, self._seeds[i])
+            self.fleet.reset_seeded(i, self._seeds[i])
         infos = self.fleet.infos()
         self.reset_infos = [scalar_infos(infos, i) for i in range(self.num_envs)]
         self._seeds = [None] * self.num_envs
@@ -111,7 +101,7 @@ class FleetVecEnv:
         ended = np.flatnonzero(dones)
         for i in ended:
             infos[i]["terminal_observation"] = obs[i].copy()
-            self._reset_one(int(i), None)
+            self.fleet.reset_seeded(int(i))
         if ended.size:
             fresh = self.fleet.observations()
             obs[ended] = fresh[ended]

@@ -60,19 +60,15 @@ class CopterVectorEnv(VectorEnv):
                  sensors: str = "ideal", wind=None, dt_control: float = DEFAULT_DT_CONTROL,
                  episode_s: float | None = None, action: str = "rates",
                  randomize: dict | None = None, render_mode: str | None = None) -> None:
-        if (isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer)
-                or num_envs < 1):
-            raise InputError(f"num_envs: must be a whole number >= 1, got {num_envs!r}")
         self.task = make_task(task, airframe=airframe, sensors=sensors, wind=wind,
                               dt_control=dt_control, episode_s=episode_s, action=action,
                               randomize=randomize)
-        self.num_envs = int(num_envs)
-        self.fleet = Fleet(self.task, self.num_envs)
+        self.fleet = Fleet(self.task, num_envs)
+        self.num_envs = self.fleet.n
         self.single_observation_space, self.single_action_space = task_spaces(self.task)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = render_mode
-        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = np.zeros(self.num_envs, dtype=bool)
 
@@ -90,9 +86,7 @@ class CopterVectorEnv(VectorEnv):
         return self.fleet.observations(), self._infos()
 
     def _reset_one(self, i: int, seed: int | None = None) -> None:
-        if seed is not None or self._rngs[i] is None:
-            self._rngs[i], _ = seeding.np_random(seed)
-        self.fleet.reset_vehicle(i, self._rngs[i])
+        self.fleet.reset_seeded(i, seed)
         self._started[i] = True
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,

@@ -29,6 +29,8 @@ DOCTOR_PACKAGES = (
     ("pandas", "SimResult.to_pandas() (optional)", False, "pip install 'copterlab[pandas]'"),
     ("dask", "Monte Carlo on a Dask cluster (optional)", False,
      "pip install 'copterlab[cluster]'"),
+    ("gymnasium", "reinforcement-learning environments, copterlab.envs (optional)", False,
+     "pip install 'copterlab[rl]'"),
     ("sympy", "the symbolic validation test (test extra)", False,
      "pip install 'copterlab[test]'"),
     ("hypothesis", "the property and fuzz tests (test extra)", False,
