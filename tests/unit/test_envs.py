@@ -376,3 +376,18 @@ def test_step_before_reset_is_refused():
         CopterEnv("hover").step(np.zeros(4))
     with pytest.raises(CopterlabError, match=r"^step: call reset\(\) before"):
         CopterVectorEnv("hover", 2).step(np.zeros((2, 4)))
+
+
+def test_an_air_start_needs_an_air_mission_above_the_gear():
+    from copterlab.airframe import load_airframe
+    from copterlab.envs.task import task_mission
+    from copterlab.missions import load_mission
+    from copterlab.sim.flight import mission_run
+
+    af = load_airframe("tricopter")
+    with pytest.raises(CopterlabError, match=r"^air_start_m: hover starts on the ground"):
+        mission_run(af, load_mission("hover"), air_start_m=1.0)
+    with pytest.raises(CopterlabError, match=r"^air_start_m: must be above the resting"):
+        mission_run(af, task_mission("land"), air_start_m=0.01)
+    run = mission_run(af, task_mission("land"), air_start_m=1.0)
+    assert run.setup.x0[2] == -1.0 and run.compiled.land_start_s == 0.0

@@ -66,7 +66,8 @@ def _fly_kernel(B, L, Q, P, Pw, C, Rp, E, W, G, k, n_steps, active, work, X, U, 
 
 
 class Fleet:
-    """``n`` vehicles of ``task``; :meth:`reset` and :meth:`step` work on all or a mask."""
+    """``n`` vehicles of ``task``: :meth:`reset_vehicle` starts one vehicle's episode,
+    :meth:`step` steps all of them or a mask."""
 
     def __init__(self, task: Task, n: int) -> None:
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
