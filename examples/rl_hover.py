@@ -26,11 +26,14 @@ import numpy as np
 
 
 def main() -> None:
+    """Train, save the curve and the model, judge the policy and the PD baseline."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=300_000, help="environment steps to train")
     ap.add_argument("--envs", type=int, default=64, help="vehicles in the vector env")
     ap.add_argument("--action", default="attitude", choices=["throttles", "rates", "attitude"])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--log-std", type=float, default=0.0,
+                    help="initial log standard deviation of PPO's Gaussian actions")
     ap.add_argument("--out", default="rl-hover", help="output folder")
     args = ap.parse_args()
     try:
@@ -38,7 +41,8 @@ def main() -> None:
         from stable_baselines3.common.callbacks import BaseCallback
         from stable_baselines3.common.vec_env import VecMonitor
     except ImportError:
-        raise SystemExit("this example needs Stable-Baselines3: pip install stable-baselines3")
+        raise SystemExit("this example needs Stable-Baselines3: pip install "
+                         "stable-baselines3") from None
 
     from copterlab.envs.evaluate import attitude_pd_policy, evaluation_env, fly_policy
     from copterlab.envs.sb3 import sb3_vec_env
@@ -79,7 +83,8 @@ def main() -> None:
             self.ret, self.len = [], []
 
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=2048, n_epochs=5,
-                learning_rate=3e-4, gamma=0.99, seed=args.seed, device="cpu", verbose=0)
+                learning_rate=3e-4, gamma=0.99, seed=args.seed, device="cpu", verbose=0,
+                policy_kwargs={"log_std_init": args.log_std})
     model.learn(args.steps, callback=Curve())
     train_s = time.perf_counter() - t0
     model.save(out / "ppo_hover.zip")
@@ -89,7 +94,8 @@ def main() -> None:
         w.writerows(rows)
 
     result = {"steps": args.steps, "envs": args.envs, "action": args.action,
-              "seed": args.seed, "train_wall_s": round(train_s, 1)}
+              "seed": args.seed, "log_std_init": args.log_std,
+              "train_wall_s": round(train_s, 1)}
     env = evaluation_env("hover", action=args.action)
     learned = fly_policy(env, lambda o: model.predict(o, deterministic=True)[0], seed=0)
     result["ppo"] = learned.summary()
