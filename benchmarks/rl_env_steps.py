@@ -8,7 +8,9 @@ samples of copterlab's inner loops, then the observation and the reward. Actions
 random in [-1, 1] (drawn before the clock starts), so vehicles crash and autoreset as
 in early training; the next-step autoreset is part of the timed step. Each figure is
 the median of ``--repeats`` timed blocks after a warm-up block (compilation excluded),
-wall clock; the machine's load average is printed with it (docs/performance.md).
+wall clock; the machine's load average is printed with it (docs/performance.md). Fleets
+of at least ``PARALLEL_MIN_VEHICLES`` are timed on one thread and on numba's count
+(smaller ones always run on one).
 """
 
 from __future__ import annotations
@@ -71,12 +73,19 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}, "
           f"{os.cpu_count()} cores, numba threads {numba.get_num_threads()}")
     r = single_rate(args.task, args.action, 2000, args.repeats)
-    print(f"single env            {r:>12,.0f} env-steps/s  ({1e6 / r:.0f} µs a step)")
+    print(f"single env                         {r:>12,.0f} env-steps/s  ({1e6 / r:.0f} µs a "
+          "step)", flush=True)
+    from copterlab.envs.fleet import PARALLEL_MIN_VEHICLES
+
+    threads = numba.get_num_threads()
     for n in (int(v) for v in args.n.split(",")):
         steps = max(5, min(2000, 200_000 // n))
-        r = vector_rate(args.task, args.action, n, steps, args.repeats)
-        print(f"vector env N = {n:>6}  {r:>12,.0f} env-steps/s  "
-              f"({r * 20:,.0f} vehicle physics steps/s)")
+        for t in sorted({1, threads}) if n >= PARALLEL_MIN_VEHICLES else [1]:
+            numba.set_num_threads(t)
+            r = vector_rate(args.task, args.action, n, steps, args.repeats)
+            print(f"vector env N = {n:>6}, {t} thread(s)  {r:>12,.0f} env-steps/s  "
+                  f"({r * 20:,.0f} vehicle physics steps/s)", flush=True)
+        numba.set_num_threads(threads)
     print(f"load average {os.getloadavg()[0]:.2f} after")
 
 
