@@ -391,3 +391,17 @@ def test_an_air_start_needs_an_air_mission_above_the_gear():
         mission_run(af, task_mission("land"), air_start_m=0.01)
     run = mission_run(af, task_mission("land"), air_start_m=1.0)
     assert run.setup.x0[2] == -1.0 and run.compiled.land_start_s == 0.0
+
+
+def test_without_gymnasium_the_import_names_the_extra():
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['gymnasium'] = None\n"
+            "try:\n    import copterlab.envs\nexcept ModuleNotFoundError as e:\n"
+            "    print(e.name, '|', e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == ("gymnasium | copterlab.envs needs gymnasium: pip install "
+                                  "'copterlab[rl]'")
