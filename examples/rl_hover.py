@@ -2,7 +2,7 @@
 requirement checks.
 
     pip install 'copterlab[rl]' stable-baselines3
-    python examples/rl_hover.py --steps 300000 --envs 64 --out rl-hover
+    python examples/rl_hover.py --steps 2000000 --envs 64 --log-std -1 --out rl-hover
 
 Trains on ``copterlab/Hover-v0`` (the ``hover`` mission: from rest on the gear, climb to
 1 m and hold; 10 s episodes) with the ``attitude`` action (collective thrust and
@@ -28,12 +28,14 @@ import numpy as np
 def main() -> None:
     """Train, save the curve and the model, judge the policy and the PD baseline."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--steps", type=int, default=300_000, help="environment steps to train")
+    ap.add_argument("--steps", type=int, default=2_000_000,
+                    help="environment steps to train")
     ap.add_argument("--envs", type=int, default=64, help="vehicles in the vector env")
     ap.add_argument("--action", default="attitude", choices=["throttles", "rates", "attitude"])
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--log-std", type=float, default=0.0,
-                    help="initial log standard deviation of PPO's Gaussian actions")
+    ap.add_argument("--log-std", type=float, default=-1.0,
+                    help="initial log standard deviation of PPO's Gaussian actions (SB3's "
+                         "default 0 did not learn in 330 k steps, docs/rl.md)")
     ap.add_argument("--out", default="rl-hover", help="output folder")
     args = ap.parse_args()
     try:
