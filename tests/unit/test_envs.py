@@ -14,6 +14,7 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.vector.utils import batch_space
 
 import copterlab.envs
+import copterlab.envs.fleet
 from copterlab.dynamics import P_MASS
 from copterlab.envs.evaluate import attitude_pd_policy, evaluation_env, fly_policy
 from copterlab.envs.single import CopterEnv
@@ -160,6 +161,35 @@ def test_vector_vehicle_i_equals_the_single_env_seeded_seed_plus_i():
         assert np.array_equal(out[0][0], obs_v[0][i])
         for j, step in enumerate(out[1:]):
             assert np.array_equal(step[0], obs_v[j + 1][i]) and step[1] == rew_v[j][i]
+
+
+def test_on_a_board_the_agent_observes_the_estimate_and_vehicle_i_equals_the_single_env():
+    """sensors="pixhawk": the observation is the EKF's state the inner loops fly on —
+    near the truth (GPS and barometer errors since the start), never equal to it —,
+    each vehicle's sensor noise is drawn per episode from its seed, and a vector
+    vehicle equals the single env seeded seed + i bit for bit."""
+    n, seed = 2, 7
+    kw = dict(action="rates", sensors="pixhawk", episode_s=1.0)
+    check_env(CopterEnv("hover", **kw).unwrapped, skip_render_check=True)
+    acts = np.zeros((40, n, 4))
+    vec = CopterVectorEnv("hover", n, **kw)
+    obs_v = [vec.reset(seed=seed)[0]]
+    for a in acts:
+        obs_v.append(vec.step(a)[0])
+    for i in range(n):
+        out = run(CopterEnv("hover", **kw), acts[:, i], seed=seed + i)
+        for j, step in enumerate(out):
+            assert np.array_equal(step[0], obs_v[j][i])
+    fleet = vec.fleet
+    est = copterlab.envs.fleet.observed_states(fleet)
+    truth = fleet.true_states()
+    assert fleet.sensor_seed[0] != fleet.sensor_seed[1]
+    assert not np.array_equal(est[:, :13], truth[:, :13])
+    # 0.4 s after an aligned start: within a metre and a few degrees of the truth
+    assert np.all(np.abs(est[:, 0:3] - truth[:, 0:3]) < 1.0)
+    for e, x in zip(est, truth, strict=True):
+        assert np.allclose(roll_pitch(e), roll_pitch(x), atol=math.radians(3.0))
+    assert not np.array_equal(obs_v[-1][0], obs_v[-1][1])  # different noise, different view
 
 
 def test_next_step_autoreset_ignores_the_action_and_starts_a_fresh_episode():
@@ -330,7 +360,7 @@ def test_randomised_mass_is_drawn_as_a_spec_and_flown():
 @pytest.mark.parametrize("kwargs, match", [
     (dict(airframe="hexa-x"), r"^airframe: .*no preset named 'hexa-x'"),
     (dict(sensors="nope"), r"^sensors: no sensor profile named 'nope'"),
-    (dict(sensors="pixhawk"), r"^sensors: profile 'pixhawk' needs the sensor and estimator"),
+    (dict(sensors="kk2"), r"^sensors: 'kk2': mission 'hover' needs position and height"),
     (dict(dt_control=0.0105), r"^dt_control: 0.0105 s is not a whole number of physics steps"),
     (dict(dt_control=0.003), r"^dt_control: 0.003 s is not a whole number of controller"),
     (dict(dt_control=-1.0), r"^dt_control: must be a finite number > 0"),

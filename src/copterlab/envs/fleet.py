@@ -23,8 +23,10 @@ from copterlab.control.cascade import REF_SIZE
 from copterlab.control.command import CS_CMD
 from copterlab.envs.task import GUARD_PENALTY, TOUCHDOWN_BONUS, Task, observe, reward
 from copterlab.errors import InputError
+from copterlab.estimation.layout import EO_SIZE, XE_SIZE
 from copterlab.missions.reference import reference_at
 from copterlab.missions.wind import W_SEED
+from copterlab.sensors.pack import SP_NR, SP_SEED, Y_BASE_SIZE
 from copterlab.sim.batch import patch_vehicle
 from copterlab.sim.layout import (
     EV_TOUCHDOWN,
@@ -43,7 +45,7 @@ from copterlab.sim.layout import (
     STATUS_LANDED,
     STATUS_NONFINITE,
 )
-from copterlab.sim.stages import init_bundle, run_steps
+from copterlab.sim.stages import init_bundle, init_sensing, run_steps, sensing_parts
 from copterlab.sim.sweep import draw_spec
 from copterlab.units import mah_to_coulomb
 
@@ -63,6 +65,18 @@ def _fly_kernel(B, L, Q, P, Pw, C, Rp, E, W, G, k, n_steps, active, work, X, U, 
         if active[i]:
             run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
                       work[i], X, U, REF, FL, T)
+
+
+@njit(cache=True, parallel=True)
+def _fly_kernel_sensing(B, L, Q, P, Pw, C, Rp, E, W, G, k, n_steps, active, work, X, U, REF,
+                        FL, T, SP, EP, XEL, YL):
+    """:func:`_fly_kernel` with each vehicle's sensor suite (rows of ``SP``) and the shared
+    estimator ``EP``: the loop's sensor and estimator stages run, and the inner loops
+    read the estimate."""
+    for i in prange(B.shape[0]):
+        if active[i]:
+            run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
+                      work[i], X, U, REF, FL, T, SP[i], EP, XEL, YL)
 
 
 class Fleet:
@@ -97,6 +111,17 @@ class Fleet:
         self._work = np.empty((n, 5, nx))
         self._logs = (np.empty((0, nx)), np.empty((0, s.u0.size)), np.empty((0, REF_SIZE)),
                       np.empty(0, dtype=np.int64), np.empty(0))
+        # with a board: each vehicle's sensor suite (its noise seed drawn per episode),
+        # the shared estimator, zero-row estimate and sample logs
+        self.SP = None if s.SP is None else rows(s.SP)
+        self.sensor_seed = np.zeros(n, dtype=np.int64)
+        if s.SP is not None:
+            self._sensing_logs = (np.ascontiguousarray(s.EP, dtype=float),
+                                  np.empty((0, XE_SIZE + EO_SIZE)),
+                                  np.empty((0, Y_BASE_SIZE + int(s.SP[SP_NR]))))
+            self._o_obs = int(s.L[L_XE]) + sensing_parts(s.SP, nx)[2]
+        else:
+            self._o_obs = int(s.L[L_X])
         L = s.L
         self._o_x, self._o_ref = int(L[L_X]), int(L[L_REF])
         self._o_cmd = int(L[L_CS]) + CS_CMD
@@ -111,7 +136,8 @@ class Fleet:
     def reset_vehicle(self, i: int, rng: np.random.Generator) -> None:
         """Start vehicle ``i``'s episode: draw its randomised parameters (in the order
         given, then the turbulence seed) from ``rng``, patch its packed arrays, set up its
-        bundle with the same init kernel as every closed-loop run."""
+        bundle with the same init kernels as every closed-loop run. With a board, the
+        sensor noise seed is drawn after the turbulence seed."""
         t, s = self.task, self.setup
         draws = [draw_spec(parsed, base, rng) for _, parsed, base in t.randomize]
         wind_seed = int(rng.integers(0, 2**31 - 1))
@@ -128,6 +154,12 @@ class Fleet:
         self.W[i, W_SEED] = wind_seed
         self.Pw[i] = self.P[i]
         init_bundle(self.B[i], self.L, x0, s.u0, s.cs0)
+        if self.SP is not None:
+            sensor_seed = int(rng.integers(0, 2**31 - 1))
+            self.SP[i] = s.SP
+            self.SP[i, SP_SEED] = float(sensor_seed)
+            self.sensor_seed[i] = sensor_seed
+            init_sensing(self.B[i], self.L, self.SP[i], self._sensing_logs[0], self.P[i], 0.0)
         reference_at(0.0, s.Rp, self.B[i, self._o_ref : self._o_ref + REF_SIZE])
         self.k[i] = 0
         self.steps[i] = 0
@@ -217,8 +249,13 @@ def fly(fleet: Fleet, active: np.ndarray, n_steps: int) -> None:
     if one:
         numba.set_num_threads(1)
     try:
-        _fly_kernel(fleet.B, s.L, s.Q, fleet.P, fleet.Pw, fleet.C, s.Rp, s.E, fleet.W, s.G,
-                    fleet.k, int(n_steps), active, fleet._work, *fleet._logs)
+        if fleet.SP is None:
+            _fly_kernel(fleet.B, s.L, s.Q, fleet.P, fleet.Pw, fleet.C, s.Rp, s.E, fleet.W,
+                        s.G, fleet.k, int(n_steps), active, fleet._work, *fleet._logs)
+        else:
+            _fly_kernel_sensing(fleet.B, s.L, s.Q, fleet.P, fleet.Pw, fleet.C, s.Rp, s.E,
+                                fleet.W, s.G, fleet.k, int(n_steps), active, fleet._work,
+                                *fleet._logs, fleet.SP, *fleet._sensing_logs)
     finally:
         if one:
             numba.set_num_threads(threads)
@@ -226,9 +263,8 @@ def fly(fleet: Fleet, active: np.ndarray, n_steps: int) -> None:
 
 def observed_states(fleet: Fleet) -> np.ndarray:
     """The state each vehicle's agent observes (n, n_x): the seam between the true state
-    and the estimate. ``sensors="ideal"``: the true state. With the sensor and estimator
-    stages wired into the loop, a sensor profile reads the estimator's state part
-    (``L_XE``) instead — the one place that changes."""
-    part = L_X if fleet.task.sensors == "ideal" else L_XE
-    o = int(fleet.L[part])
-    return fleet.B[:, o : o + fleet._nx]
+    and the estimate. ``sensors="ideal"``: the true state; with a board, the state the
+    controller reads (the estimator's ``xc``: position, velocity, attitude and rates
+    estimated, positions from the local origin the sensors set at the start; rotor
+    speeds, servo angles and charge from the truth)."""
+    return fleet.B[:, fleet._o_obs : fleet._o_obs + fleet._nx]

@@ -158,21 +158,22 @@ def _airframe(airframe) -> Airframe:
         raise InputError(f"airframe: {exc}") from None
 
 
-def check_sensors(sensors) -> str:
-    """The observation source of ``sensors``. ``"ideal"`` observes the true state; a
-    shipped profile or a profile file is recognised, and refused until the sensor and
-    estimator stages are wired into the closed loop (the merge of the wiring work makes
-    :func:`copterlab.envs.fleet.observed_states` read the estimate)."""
-    from copterlab.sensors import load_profile
+def check_sensors(sensors):
+    """The observation source of ``sensors``: None for ``"ideal"`` (observe the true
+    state), else the board (:func:`copterlab.sim.sensing.resolve_sensing`, the profile's
+    default estimator) whose estimate the agent and the inner loops read. An unknown
+    profile or a bad file: one InputError naming ``sensors``."""
+    from copterlab.sim.sensing import resolve_sensing
 
     if sensors == "ideal":
-        return "ideal"
+        return None
     if not isinstance(sensors, str):
         raise InputError(f"sensors: a sensor profile name or file, got {sensors!r}")
-    load_profile(sensors)  # an unknown name or a bad file: SensorError naming sensors
-    raise InputError(f"sensors: profile {sensors!r} needs the sensor and estimator stages in "
-                     "the closed loop, which are not wired in yet; use sensors='ideal' (the "
-                     "true state)")
+    try:
+        return resolve_sensing(sensors, None)
+    except CopterlabError as exc:
+        msg = str(exc)
+        raise InputError(msg if msg.startswith("sensors") else f"sensors: {msg}") from None
 
 
 def _wind(wind, mission):
@@ -296,8 +297,9 @@ def make_task(task: str, *, airframe="tricopter", sensors: str = "ideal", wind=N
     """Validate an environment's arguments and build its :class:`Task`.
 
     ``task``: one of :data:`TASKS`; ``airframe``: a preset name, a .toml path or an
-    Airframe; ``sensors``: ``"ideal"`` (observe the true state; sensor profiles are
-    refused until the estimator is wired into the loop); ``wind``: a ``--wind`` spec or
+    Airframe; ``sensors``: ``"ideal"`` (observe the true state) or a sensor profile name
+    or file (observe the board's estimate, which the rate and attitude loops read too;
+    a board without position sensors cannot fly these tasks); ``wind``: a ``--wind`` spec or
     WindSpec (None: the mission's); ``dt_control``: the agent's step (s), a whole number
     of controller samples; ``episode_s``: truncation time (None: the task's default);
     ``action``: one of :data:`ACTIONS`; ``randomize``: parameter name → Monte Carlo SPEC
@@ -312,7 +314,7 @@ def make_task(task: str, *, airframe="tricopter", sensors: str = "ideal", wind=N
     if action not in ACTIONS:
         raise InputError(f"action: must be one of {', '.join(ACTIONS)}, got {action!r}")
     af = _airframe(airframe)
-    sensors = check_sensors(sensors)
+    sensing = check_sensors(sensors)
     dt = _number("dt", dt)
     dt_control = _number("dt_control", dt_control)
     gains = load_gains(af)
@@ -326,9 +328,16 @@ def make_task(task: str, *, airframe="tricopter", sensors: str = "ideal", wind=N
                          f"samples ({dt_c:g} s = {every} physics steps at {gains.rate_hz:g} Hz)")
     mission = task_mission(task)
     spec = _wind(wind, mission)
+    if sensing is not None:
+        from copterlab.sim.sensing import check_mission_sensors
+
+        try:
+            check_mission_sensors(sensing, mission.name)
+        except InputError as exc:  # the CLI's wording names --sensors: name the argument
+            raise InputError(f"sensors: {sensors!r}: {str(exc).split(': ', 1)[-1]}") from None
     ctrl = build_command_controller(af, action, dt=dt, gains=gains)
     run = mission_run(af, mission, controller=ctrl.kind, wind=spec, gains=gains, dt=dt,
-                      limits=GuardLimits(), design_ctrl=ctrl,
+                      limits=GuardLimits(), design_ctrl=ctrl, sensing=sensing,
                       air_start_m=LAND_START_M if task == "land" else None)
     if episode_s is None:
         episode_s = DEFAULT_EPISODE_S[task] or mission_episode_s(run)
