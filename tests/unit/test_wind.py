@@ -20,12 +20,12 @@ from copterlab.missions.wind import (
 )
 
 
-def _series(W: np.ndarray, n: int, dt: float, airspeed: float, alt: float) -> np.ndarray:
+def _series(W: np.ndarray, n: int, dt: float, vel_n: float, alt: float) -> np.ndarray:
     ws = np.zeros(WS_SIZE)
     out = np.zeros(3)
     rec = np.empty((n, 3))
     for k in range(n):
-        wind_step(k * dt, dt, k, W, ws, airspeed, alt, out)
+        wind_step(k * dt, dt, k, W, ws, vel_n, 0.0, 0.0, alt, out)
         rec[k] = out
     return rec
 
@@ -36,7 +36,7 @@ def test_constant_plus_gust_closed_form() -> None:
     ws = np.zeros(WS_SIZE)
     out = np.zeros(3)
     for t, shape in ((9.0, 0.0), (10.5, 0.5), (11.0, 1.0), (11.5, 0.5), (12.5, 0.0)):
-        wind_step(t, dt, 0, W, ws, 0.0, 1.0, out)
+        wind_step(t, dt, 0, W, ws, 0.0, 0.0, 0.0, 1.0, out)
         np.testing.assert_allclose(out, [1 + 4 * shape, 2.0, -2 * shape], atol=1e-12)
 
 
@@ -68,6 +68,30 @@ def test_dryden_intensities_match_sigma() -> None:
     std = rec.std(axis=0)
     np.testing.assert_allclose(std, [0.5, 0.5, 0.25], rtol=0.15)
     assert np.all(np.abs(rec.mean(axis=0)) < 0.1)
+
+
+def test_turbulence_time_scale_follows_speed_through_the_mean_air() -> None:
+    """Taylor's frozen turbulence: a vehicle at rest in a 25 m/s mean wind sees the
+    turbulence a vehicle flying at 25 m/s through still air sees (the same filter, the
+    same noise), plus the mean wind."""
+    spec = parse_wind_spec("moderate+seed:4")
+    W = pack_wind(spec)
+    W_mean = pack_wind(parse_wind_spec("constant:25,0,0+moderate+seed:4"))
+    still = _series(W, 20_000, 1e-3, -25.0, 10.0)
+    at_rest = _series(W_mean, 20_000, 1e-3, 0.0, 10.0)
+    np.testing.assert_allclose(at_rest - [25.0, 0.0, 0.0], still, rtol=0, atol=1e-12)
+
+
+def test_moderate_turbulence_stays_bounded_at_hover() -> None:
+    """At rest near the ground (τ_w = L_w / 1 m/s ≈ 3 s) moderate turbulence keeps its
+    intensity over a long record. Before the time constants ignored the turbulence's own
+    velocity, this record reached 1e157 m/s at 16.5 s (the default seed)."""
+    W = pack_wind(parse_wind_spec("moderate"))
+    rec = _series(W, 300_000, 1e-3, 0.0, 1.0)
+    assert np.all(np.isfinite(rec))
+    # σ_w = 0.75 m/s; 300 s hold ~100 correlation times of w: 25 % on its sample std
+    assert abs(rec[:, 2].std() / 0.75 - 1.0) < 0.25
+    assert np.abs(rec).max() < 8 * 1.5
 
 
 def test_light_turbulence_spec_and_seed() -> None:

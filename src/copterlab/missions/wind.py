@@ -11,7 +11,12 @@ world north/east/down (a hovering vehicle has no mean wind direction):
   σ_w = σ_vertical (light: 0.5 and 0.25 m/s);
 * ``H_u(s) = σ_u √(2τ_u/π) / (1 + τ_u s)``,
   ``H_v(s) = σ_v √(τ_v/π) (1 + √3 τ_v s) / (1 + τ_v s)²`` (and w alike),
-  with ``τ = L / max(airspeed, 1 m/s)`` so hover stays well-posed;
+  with ``τ = L / max(V, 1 m/s)``, V the vehicle's speed through the mean air mass
+  (base, constant and gust wind; Taylor's frozen turbulence), not the turbulent wind
+  itself: fed back through τ, the turbulence's own velocity shortens its time
+  constants, the white noise's gain ∝ 1/τ² grows, and the filters run away (moderate
+  turbulence reached 1e157 m/s in 16.5 s that way); the 1 m/s floor keeps hover
+  well-posed;
 * driven by white noise of intensity π (these forms then have variance σ²),
   integrated by Euler–Maruyama at the physics step (τ ≥ 1 s ≫ dt).
 
@@ -38,9 +43,8 @@ W_SIGMA_H = 8  # turbulence intensity, horizontal, m/s (0: off)
 W_SIGMA_V = 9  # vertical
 W_SEED = 10
 W_SIZE = 11
-# wind state: Dryden filter states u (1), v (2), w (2), then the last wind vector (3):
-# the simulator needs the previous step's wind for the airspeed of the next one, also
-# across the chunks of a long run
+# wind state: Dryden filter states u (1), v (2), w (2), then the wind vector of the last
+# step (3), the buffer the plant stage reads it from
 WS_U = 0
 WS_V = 1
 WS_W = 3
@@ -81,9 +85,11 @@ def dryden_scales(altitude_m: float) -> tuple[float, float]:
 
 @kernel
 def wind_step(t: float, dt: float, step: int, W: np.ndarray, ws: np.ndarray,
-              airspeed: float, altitude_m: float, out: np.ndarray) -> None:
+              vn: float, ve: float, vd: float, altitude_m: float, out: np.ndarray) -> None:
     """Wind (NED, m/s) at time ``t`` into ``out``; advances the turbulence state ``ws``
-    by one step of ``dt``."""
+    by one step of ``dt``. (vn, ve, vd) is the vehicle's velocity relative to any wind
+    outside ``W`` (NED, m/s): the turbulence's time constants follow the speed through
+    the mean air mass."""
     for k in range(3):
         out[k] = W[W_CONST + k]
     dur = W[W_GUST_DUR]
@@ -95,7 +101,7 @@ def wind_step(t: float, dt: float, step: int, W: np.ndarray, ws: np.ndarray,
     sv = W[W_SIGMA_V]
     if sh <= 0.0 and sv <= 0.0:
         return
-    v = max(airspeed, 1.0)
+    v = max(math.sqrt((vn - out[0]) ** 2 + (ve - out[1]) ** 2 + (vd - out[2]) ** 2), 1.0)
     lh, lv = dryden_scales(altitude_m)
     seed = int(W[W_SEED])
     # u (north): first order

@@ -237,12 +237,11 @@ def actuator_stage(t: float, E: np.ndarray, ev: np.ndarray, nr: int, delay: int,
 @kernel
 def plant_stage(t: float, k: int, dt: float, x: np.ndarray, u: np.ndarray, P: np.ndarray,
                 Pw: np.ndarray, W: np.ndarray, ws: np.ndarray, work: np.ndarray) -> None:
-    """The wind at step ``k`` (through the air-relative speed the turbulence scales
-    with), written into ``Pw``, then one RK4 step of ``x`` in place."""
+    """The wind at step ``k`` (its turbulence scaled by the speed through the mean air
+    mass), written into ``Pw``, then one RK4 step of ``x`` in place."""
     wind = ws[WS_LAST : WS_LAST + 3]  # a view: the last wind persists in ws
-    airspeed = math.sqrt((x[3] - wind[0]) ** 2 + (x[4] - wind[1]) ** 2
-                         + (x[5] - wind[2]) ** 2)
-    wind_step(t, dt, k, W, ws, airspeed, -x[2], wind)
+    wind_step(t, dt, k, W, ws, x[3] - P[P_WIND], x[4] - P[P_WIND + 1], x[5] - P[P_WIND + 2],
+              -x[2], wind)
     for c in range(3):
         Pw[P_WIND + c] = P[P_WIND + c] + wind[c]
     rk4_step(t, x, u, Pw, dt, work)
