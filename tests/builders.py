@@ -98,3 +98,28 @@ def rest_state(airframe: Airframe, *, altitude_m: float = 100.0) -> np.ndarray:
 def with_speed_max(airframe: Airframe, speed_max_rad_s: float) -> Airframe:
     return replace(airframe, rotors=tuple(replace(r, speed_max_rad_s=speed_max_rad_s)
                                           for r in airframe.rotors))
+
+
+def short_mission(name: str) -> str:
+    """A short mission file's text (take-off to 0.6 m, 1 m at 1 m/s, a 30° yaw, a 1 s
+    hover, landing at 0.5 m/s): a flight with every phase a log reader looks for."""
+    return f"""name = "{name}"
+[[segments]]
+kind = "takeoff"
+altitude_m = 0.6
+climb_rate_m_s = 0.6
+[[segments]]
+kind = "goto"
+distance_m = 1.0
+speed_m_s = 1.0
+[[segments]]
+kind = "yaw"
+angle_deg = 30.0
+rate_deg_s = 30.0
+[[segments]]
+kind = "hover"
+duration_s = 1.0
+[[segments]]
+kind = "land"
+descent_m_s = 0.5
+"""

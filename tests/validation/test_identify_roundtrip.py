@@ -19,6 +19,7 @@ import pytest
 
 pytest.importorskip("pyulog")
 
+from builders import short_mission  # noqa: E402
 from copterlab.airframe import airframe_from_dict, airframe_to_dict, load_airframe  # noqa: E402
 from copterlab.identify import identify  # noqa: E402
 from copterlab.io.ulog_export import run_ulog  # noqa: E402
@@ -27,27 +28,7 @@ from copterlab.missions import mission_from_toml  # noqa: E402
 from copterlab.sim.flight import fly_mission  # noqa: E402
 
 JMAVSIM = Path(__file__).resolve().parents[2] / "examples" / "airframes" / "jmavsim-iris.toml"
-MISSION = """
-name = "identify-roundtrip"
-[[segments]]
-kind = "takeoff"
-altitude_m = 0.6
-climb_rate_m_s = 0.6
-[[segments]]
-kind = "goto"
-distance_m = 1.0
-speed_m_s = 1.0
-[[segments]]
-kind = "yaw"
-angle_deg = 30.0
-rate_deg_s = 30.0
-[[segments]]
-kind = "hover"
-duration_s = 1.0
-[[segments]]
-kind = "land"
-descent_m_s = 0.5
-"""
+MISSION = short_mission("identify-roundtrip")
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import pyulog
 
+from builders import short_mission
 from copterlab.io import px4_msgs as px4
 from copterlab.io import read_log
 from copterlab.io.ulog_export import (
@@ -28,27 +29,7 @@ from copterlab.io.ulog_export import (
 )
 from copterlab.units import G0
 
-MISSION = """
-name = "ulog-short"
-[[segments]]
-kind = "takeoff"
-altitude_m = 0.6
-climb_rate_m_s = 0.6
-[[segments]]
-kind = "goto"
-distance_m = 1.0
-speed_m_s = 1.0
-[[segments]]
-kind = "yaw"
-angle_deg = 30.0
-rate_deg_s = 30.0
-[[segments]]
-kind = "hover"
-duration_s = 1.0
-[[segments]]
-kind = "land"
-descent_m_s = 0.5
-"""
+MISSION = short_mission("ulog-short")
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
