@@ -351,6 +351,27 @@ class LinearModel:
                           inputs=list(self.input_names), outputs=list(self.output_names),
                           name=self.airframe_name or None)
 
+    def measured(self, SP: np.ndarray):
+        """The model as the flight board's estimate sees it: a discrete-time
+        ``control.StateSpace`` at the physics step ``SP[SP_DT]`` — the plant sampled
+        with a zero-order hold on its inputs, each output followed by the sensor chain
+        (:func:`sensor_chain_tf`: the IMU's low-pass filter and its sample hold).
+
+        The estimators add no delay of their own (docs/sensors.md, "The margins with a
+        board"): above their fusion bandwidth every estimated state moves with the IMU
+        samples that propagate it, so one chain serves every output. ``SP``: a packed
+        sensor suite (:func:`copterlab.sensors.pack_sensors`)."""
+        import control
+
+        chain = sensor_chain_tf(SP)
+        G = control.sample_system(self.to_statespace(), chain.dt, method="zoh")
+        n = len(self.output_names)
+        H = control.append(*[control.tf2ss(chain) for _ in range(n)])
+        out = control.series(G, H)
+        return control.ss(out.A, out.B, out.C, out.D, chain.dt,
+                          inputs=list(self.input_names), outputs=list(self.output_names),
+                          name=f"{self.airframe_name or 'model'} (measured)")
+
     def transfer_functions(self, *, minimal: bool = True, tol: float = 1e-9):
         """The transfer matrix G(s) = C (sI − A)⁻¹ B + D as a (MIMO) ``control.TransferFunction``.
 
@@ -676,3 +697,38 @@ def to_iosystem(airframe: Airframe, **pack_kwargs):
     return control.NonlinearIOSystem(
         updfcn, None, inputs=list(airframe.input_names), outputs=list(airframe.state_names),
         states=list(airframe.state_names), name=airframe.name)
+
+
+def imu_chain(SP: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The sensor chain's numbers in a packed sensor suite: the IMU low-pass filter's
+    coefficients at the physics rate (numerator b, denominator a, in z⁻¹; a pass-through
+    without an IMU or a filter), the mean delay of its sample hold in seconds
+    ((f_phys/f_imu − 1)/2 physics steps) and the physics step ``dt`` (s)."""
+    from copterlab.sensors.pack import S_IMU, SP_DT, SP_LPF, SP_LPF_C, SP_ON, SP_RATIO
+
+    dt = float(SP[SP_DT])
+    on = SP[SP_ON + S_IMU] > 0.0
+    if on and int(SP[SP_LPF]) > 0:
+        b0, b1, b2, a1, a2 = (float(v) for v in SP[SP_LPF_C : SP_LPF_C + 5])
+        b, a = np.array([b0, b1, b2]), np.array([1.0, a1, a2])
+    else:
+        b, a = np.array([1.0]), np.array([1.0])
+    ratio = float(SP[SP_RATIO + S_IMU]) if on else 1.0
+    return b, a, 0.5 * max(ratio - 1.0, 0.0) * dt, dt
+
+
+def sensor_chain_tf(SP: np.ndarray):
+    """The sensor chain (:func:`imu_chain`) as a discrete SISO ``control.TransferFunction``
+    at the physics step: the IMU's filter times its sample hold's delay D = τ/dt steps,
+    as a first-order Thiran all-pass (z⁻¹ + a)/(1 + a z⁻¹), a = (1 − D)/(1 + D), whose
+    group delay at 0 Hz is D exactly (D is fractional: 0.75 steps for a 400 Hz IMU at
+    1 kHz; D = 0 is 1)."""
+    import control
+
+    b, a, tau, dt = imu_chain(SP)
+    D = tau / dt
+    c = (1.0 - D) / (1.0 + D)
+    # polynomials in z (numerator and denominator of equal degree: causal, proper)
+    num = np.polymul(b, [c, 1.0]) if D > 0.0 else b
+    den = np.polymul(a, [1.0, c]) if D > 0.0 else a
+    return control.tf(num, den, dt)

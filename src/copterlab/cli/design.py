@@ -87,6 +87,7 @@ def linearize_cmd(
         help="actuators (the airframe's own inputs) or wrench (total thrust and the "
              "three body moments on the rigid body).")] = "actuators",
     drag: Annotated[bool, typer.Option(help="Body drag in the model.")] = True,
+    sensors: SensorsOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Hover linearization: A, B, C, D, modes.
@@ -97,7 +98,7 @@ def linearize_cmd(
         from copterlab.tasks.design import linear_model
 
         rep = linear_model(airframe=airframe, outputs=[s.strip() for s in outputs.split(",")],
-                           inputs=inputs, drag=drag)
+                           inputs=inputs, drag=drag, sensors=sensors)
         d, lm, G = rep.data, rep.model, rep.tf
         if as_json:
             emit_json(d)
@@ -139,6 +140,13 @@ def linearize_cmd(
         ja = d["jacobian_agreement"]
         c.print(f"central vs five-point Jacobians: A {ja['A_rel_max']:.1e}, "
                 f"B {ja['B_rel_max']:.1e} (largest difference / largest entry)")
+        if "sensors" in d:
+            sd = d["sensors"]
+            ph = ", ".join(f"{v:+.1f}° at {w} rad/s" for w, v in sd["chain_phase_deg"].items())
+            c.print(f"with the {sd['sensors']} board: each output through the sensor chain "
+                    f"(IMU filter and sample hold; delay {1e3 * sd['chain_delay_s']:.2f} ms; "
+                    f"{ph}); discrete model at {1e3 * sd['dt_s']:g} ms, "
+                    f"{sd['measured_states']} states (LinearModel.measured)")
         return 0
 
     run_command(body)

@@ -225,19 +225,14 @@ def sensor_chain(SP: np.ndarray):
     on every IMU sample; the complementary filter updates on every sample), and their
     GPS and barometer corrections act far below the loops' crossovers; neither is in
     the element. Returns w (rad/s) → complex response."""
-    from copterlab.sensors.pack import S_IMU, SP_DT, SP_LPF, SP_LPF_C, SP_ON, SP_RATIO
+    from copterlab.linearize import imu_chain
 
-    dt = float(SP[SP_DT])
-    order = int(SP[SP_LPF]) if SP[SP_ON + S_IMU] > 0.0 else 0
-    b0, b1, b2, a1, a2 = (float(v) for v in SP[SP_LPF_C : SP_LPF_C + 5])
-    ratio = float(SP[SP_RATIO + S_IMU]) if SP[SP_ON + S_IMU] > 0.0 else 1.0
-    tau = 0.5 * max(ratio - 1.0, 0.0) * dt
+    b, a, tau, dt = imu_chain(SP)
 
     def response(w):
         w = np.asarray(w, dtype=float)
         zi = np.exp(-1j * w * dt)
-        h = (b0 + b1 * zi + b2 * zi ** 2) / (1.0 + a1 * zi + a2 * zi ** 2) if order else \
-            np.ones_like(zi)
+        h = np.polyval(b[::-1], zi) / np.polyval(a[::-1], zi)
         return h * np.exp(-1j * w * tau)
 
     return response

@@ -32,13 +32,20 @@ class LinearReport:
     data: dict
     model: object
     tf: object
+    measured: object = None  # with a board: LinearModel.measured (discrete, python-control)
+
+
+CHAIN_FREQS_RAD_S = (1.0, 10.0, 30.0, 100.0)
 
 
 def linear_model(*, airframe: str, outputs: list[str], inputs: str = "actuators",
-                 drag: bool = True) -> LinearReport:
+                 drag: bool = True, sensors: str | None = None) -> LinearReport:
     """Hover linearization with ``outputs`` (names of :func:`available_outputs`) and
     ``inputs`` (actuators or wrench): A, B, C, D, controllability and observability,
-    transfer functions, and the agreement of two Jacobian stencils."""
+    transfer functions, and the agreement of two Jacobian stencils. ``sensors``: a
+    board (:func:`copterlab.sim.sensing.resolve_sensing`) — the report adds its sensor
+    chain (delay, phase at :data:`CHAIN_FREQS_RAD_S`) and ``measured``, the model as
+    the board's estimate sees it (:meth:`copterlab.linearize.LinearModel.measured`)."""
     from copterlab.airframe import load_airframe
     from copterlab.errors import InputError
     from copterlab.linearize import INPUT_KINDS, available_outputs, jacobian_agreement
@@ -47,6 +54,9 @@ def linear_model(*, airframe: str, outputs: list[str], inputs: str = "actuators"
     if inputs not in INPUT_KINDS:
         raise InputError(f"--inputs: must be one of {', '.join(INPUT_KINDS)}, "
                          f"got {inputs!r}")
+    from copterlab.sim.sensing import resolve_sensing
+
+    sensing = resolve_sensing(sensors, None)  # an unknown profile fails before any work
     a = load_airframe(airframe)
     names = list(outputs)
     known = available_outputs(a, inputs=inputs)
@@ -69,7 +79,25 @@ def linear_model(*, airframe: str, outputs: list[str], inputs: str = "actuators"
                 for i in range(G.noutputs)]}
     d["jacobian_agreement"] = jacobian_agreement(a, trim=tr, outputs=names, inputs=inputs,
                                                  drag=drag)
-    return LinearReport(a.name, d, lm, G)
+    measured = None
+    if sensing is not None:
+        import numpy as np
+
+        from copterlab.integrate import DEFAULT_DT
+        from copterlab.linearize import sensor_chain_tf
+        from copterlab.sim.sensing import chain_delay_s
+
+        SP, _ = sensing.pack(a, dt=DEFAULT_DT)
+        measured = lm.measured(SP)
+        chain = sensor_chain_tf(SP)
+        dt = chain.dt
+        phase = {f"{w:g}": float(np.degrees(np.angle(chain(np.exp(1j * w * dt)))))
+                 for w in CHAIN_FREQS_RAD_S}
+        d["sensors"] = {**sensing.describe(), "dt_s": dt,
+                        "chain_delay_s": chain_delay_s(SP),
+                        "chain_phase_deg": phase, "measured_states": int(measured.nstates)}
+    return LinearReport(a.name, d, lm, G, measured)
+
 
 
 def step(*, axis: str, airframe: str = "tricopter", controller: str = "pid",
