@@ -15,6 +15,7 @@ from gymnasium.vector.utils import batch_space
 
 import copterlab.envs
 import copterlab.envs.fleet
+import copterlab.envs.task
 from copterlab.dynamics import P_MASS
 from copterlab.envs.evaluate import attitude_pd_policy, evaluation_env, fly_policy
 from copterlab.envs.single import CopterEnv
@@ -175,7 +176,11 @@ def test_on_a_board_the_agent_observes_the_estimate_and_vehicle_i_equals_the_sin
     vec = CopterVectorEnv("hover", n, **kw)
     obs_v = [vec.reset(seed=seed)[0]]
     for a in acts:
-        obs_v.append(vec.step(a)[0])
+        o, rew, *_ = vec.step(a)
+        obs_v.append(o)
+    # paid for what the vehicle really did: the reward is the true state's
+    want = copterlab.envs.task.reward(vec.fleet.true_states(), vec.fleet.references())
+    assert np.array_equal(rew, want)
     for i in range(n):
         out = run(CopterEnv("hover", **kw), acts[:, i], seed=seed + i)
         for j, step in enumerate(out):

@@ -198,7 +198,7 @@ class Fleet:
         terminated = active & (stopped | (status == STATUS_LANDED))
         truncated = active & ~terminated & (self.steps >= t.episode_steps)
         r = np.zeros(self.n)
-        x = observed_states(self)
+        x = self.true_states()  # judged on the truth, as the missions' requirements are
         ref = self.B[:, self._o_ref : self._o_ref + REF_SIZE]
         with np.errstate(invalid="ignore", over="ignore"):
             r[sel] = reward(x[sel], ref[sel])
