@@ -57,26 +57,22 @@ PARALLEL_MIN_VEHICLES = 256
 
 
 @njit(cache=True, parallel=True)
-def _fly_kernel(B, L, Q, P, Pw, C, Rp, E, W, G, k, n_steps, active, work, X, U, REF, FL, T):
+def _fly_kernel(B, L, Q, P, Pw, C, Rp, E, W, G, k, n_steps, active, work, X, U, REF, FL, T,
+                SP=None, EP=None, XEL=None, YL=None):
     """``n_steps`` physics steps of every active vehicle (rows of the ``[vehicle, slot]``
     arrays), from its own step counter ``k[i]``, in parallel; nothing is logged (the
-    zero-row log arrays are shared and never written)."""
+    zero-row log arrays are shared and never written). With a board, each vehicle's
+    sensor suite (rows of ``SP``) and the shared estimator ``EP``: the loop's sensor and
+    estimator stages run and the inner loops read the estimate (without one numba
+    prunes the branch, and the stages, from the compiled kernel)."""
     for i in prange(B.shape[0]):
         if active[i]:
-            run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
-                      work[i], X, U, REF, FL, T)
-
-
-@njit(cache=True, parallel=True)
-def _fly_kernel_sensing(B, L, Q, P, Pw, C, Rp, E, W, G, k, n_steps, active, work, X, U, REF,
-                        FL, T, SP, EP, XEL, YL):
-    """:func:`_fly_kernel` with each vehicle's sensor suite (rows of ``SP``) and the shared
-    estimator ``EP``: the loop's sensor and estimator stages run, and the inner loops
-    read the estimate."""
-    for i in prange(B.shape[0]):
-        if active[i]:
-            run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
-                      work[i], X, U, REF, FL, T, SP[i], EP, XEL, YL)
+            if SP is None:
+                run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
+                          work[i], X, U, REF, FL, T)
+            else:
+                run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
+                          work[i], X, U, REF, FL, T, SP[i], EP, XEL, YL)
 
 
 class Fleet:
@@ -249,13 +245,9 @@ def fly(fleet: Fleet, active: np.ndarray, n_steps: int) -> None:
     if one:
         numba.set_num_threads(1)
     try:
-        if fleet.SP is None:
-            _fly_kernel(fleet.B, s.L, s.Q, fleet.P, fleet.Pw, fleet.C, s.Rp, s.E, fleet.W,
-                        s.G, fleet.k, int(n_steps), active, fleet._work, *fleet._logs)
-        else:
-            _fly_kernel_sensing(fleet.B, s.L, s.Q, fleet.P, fleet.Pw, fleet.C, s.Rp, s.E,
-                                fleet.W, s.G, fleet.k, int(n_steps), active, fleet._work,
-                                *fleet._logs, fleet.SP, *fleet._sensing_logs)
+        board = () if fleet.SP is None else (fleet.SP, *fleet._sensing_logs)
+        _fly_kernel(fleet.B, s.L, s.Q, fleet.P, fleet.Pw, fleet.C, s.Rp, s.E, fleet.W, s.G,
+                    fleet.k, int(n_steps), active, fleet._work, *fleet._logs, *board)
     finally:
         if one:
             numba.set_num_threads(threads)

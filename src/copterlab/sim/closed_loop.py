@@ -164,10 +164,13 @@ class LoopOutput:
                           self.samples)
 
 
-def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every):
+def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every, SP=None, EP=None,
+               log_samples=False):
     # Python, not compiled: a compiled wrapper around run_steps re-optimised and
     # re-generated the machine code of the whole loop once more (~1 s of a cold compile)
-    # for a handful of allocations a chunk
+    # for a handful of allocations a chunk. With a board (SP, EP) the estimate's log and
+    # (log_samples) every step's measurements beside the rest; without one run_steps is
+    # called without its board arguments, the version that prunes the sensing stages.
     nx = int(L[L_SIZE_OFFSET + L_X])
     nu = int(L[L_SIZE_OFFSET + L_U])
     n_log = (n_steps + log_every - 1) // log_every + 1  # the last step is always logged
@@ -178,27 +181,12 @@ def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every):
     FLAGS = np.zeros(n_log, dtype=np.int64)
     Pw = P.copy()  # the wind is written into the packed parameters each step
     work = np.empty((5, nx))
-    j = run_steps(B, L, Q, P, Pw, C, Rp, E, W, G, k0, n_steps, log_every, work, X, U, REF,
-                  FLAGS, T)
-    return X, U, REF, FLAGS, T, j
-
-
-def _run_chunk_sensing(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every, SP, EP,
-                       log_samples):
-    # Python, as _run_chunk: the board's arrays and the estimate's log beside the rest
-    nx = int(L[L_SIZE_OFFSET + L_X])
-    nu = int(L[L_SIZE_OFFSET + L_U])
-    n_log = (n_steps + log_every - 1) // log_every + 1
-    X = np.empty((n_log, nx))
-    T = np.empty(n_log)
-    U = np.empty((n_log, nu))
-    REF = np.zeros((n_log, REF_SIZE))
-    FLAGS = np.zeros(n_log, dtype=np.int64)
+    if SP is None:
+        j = run_steps(B, L, Q, P, Pw, C, Rp, E, W, G, k0, n_steps, log_every, work, X, U,
+                      REF, FLAGS, T)
+        return X, U, REF, FLAGS, T, j, None, None
     XEL = np.zeros((n_log, XE_SIZE + EO_SIZE))
-    ny = Y_BASE_SIZE + int(SP[SP_NR])
-    YL = np.zeros((n_steps if log_samples else 0, ny))
-    Pw = P.copy()
-    work = np.empty((5, nx))
+    YL = np.zeros((n_steps if log_samples else 0, Y_BASE_SIZE + int(SP[SP_NR])))
     j = run_steps(B, L, Q, P, Pw, C, Rp, E, W, G, k0, n_steps, log_every, work, X, U, REF,
                   FLAGS, T, SP, EP, XEL, YL)
     return X, U, REF, FLAGS, T, j, XEL, YL
@@ -213,16 +201,9 @@ def closed_loop_run(setup: LoopSetup, bundle: Bundle, k0: int, n_steps: int,
     or a tripped guard (``status``). With sensors (``setup.SP``) the output's
     ``estimate`` holds the estimate and the estimator's outputs a logged row, and
     ``log_samples`` keeps every step's measurements (``samples``)."""
-    if setup.SP is None:
-        X, U, REF, FL, T, j = _run_chunk(bundle.data, setup.L, setup.Q, setup.P, setup.C,
-                                         setup.Rp, setup.E, setup.W, setup.G, int(k0),
-                                         int(n_steps), int(log_every))
-        XEL = YL = None
-    else:
-        X, U, REF, FL, T, j, XEL, YL = _run_chunk_sensing(
-            bundle.data, setup.L, setup.Q, setup.P, setup.C, setup.Rp, setup.E, setup.W,
-            setup.G, int(k0), int(n_steps), int(log_every), setup.SP, setup.EP,
-            bool(log_samples))
+    X, U, REF, FL, T, j, XEL, YL = _run_chunk(
+        bundle.data, setup.L, setup.Q, setup.P, setup.C, setup.Rp, setup.E, setup.W, setup.G,
+        int(k0), int(n_steps), int(log_every), setup.SP, setup.EP, bool(log_samples))
     status = int(bundle.data[setup.L[L_SM] + SM_STATUS])
     return LoopOutput(X, U, REF, FL, T, int(j), status, bundle, XEL,
                       YL if log_samples else None)
