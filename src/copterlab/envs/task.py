@@ -369,6 +369,8 @@ def observe(task: Task, x: np.ndarray, ref: np.ndarray, last_action: np.ndarray,
     references ``ref`` (n, REF_SIZE) and the last actions (n, n_act), in the order of
     :func:`observation_names`; a non-finite entry observes as 0 (±inf as ±1)."""
     out = np.empty((x.shape[0], task.n_obs), dtype=np.float32)
+    # C-contiguous copies of the bundle's views: one compiled version of the kernel
+    x, ref, last_action = (np.ascontiguousarray(a, dtype=float) for a in (x, ref, last_action))
     observe_rows(x, ref, last_action, task.airframe.n_rotors, task.airframe.n_servos, wmax,
                  servo_mid, servo_half, task.ground_alt_m, out)
     return out
@@ -380,7 +382,8 @@ def reward(x: np.ndarray, ref: np.ndarray) -> np.ndarray:
     non-finite state); the guard penalty and the touchdown bonus are the fleet's
     (docs/rl.md)."""
     out = np.empty(x.shape[0])
-    reward_rows(x, ref, out)
+    reward_rows(np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(ref, dtype=float),
+                out)
     return out
 
 
