@@ -365,7 +365,7 @@ def test_randomised_mass_is_drawn_as_a_spec_and_flown():
 @pytest.mark.parametrize("kwargs, match", [
     (dict(airframe="hexa-x"), r"^airframe: .*no preset named 'hexa-x'"),
     (dict(sensors="nope"), r"^sensors: no sensor profile named 'nope'"),
-    (dict(sensors="kk2"), r"^sensors: 'kk2': mission 'hover' needs position and height"),
+    (dict(sensors="kk2"), r"^sensors: kk2: mission 'hover' needs position and height"),
     (dict(dt_control=0.0105), r"^dt_control: 0.0105 s is not a whole number of physics steps"),
     (dict(dt_control=0.003), r"^dt_control: 0.003 s is not a whole number of controller"),
     (dict(dt_control=-1.0), r"^dt_control: must be a finite number > 0"),

@@ -331,10 +331,7 @@ def make_task(task: str, *, airframe="tricopter", sensors: str = "ideal", wind=N
     if sensing is not None:
         from copterlab.sim.sensing import check_mission_sensors
 
-        try:
-            check_mission_sensors(sensing, mission.name)
-        except InputError as exc:  # the CLI's wording names --sensors: name the argument
-            raise InputError(f"sensors: {sensors!r}: {str(exc).split(': ', 1)[-1]}") from None
+        check_mission_sensors(sensing, mission.name, argument="sensors:")
     ctrl = build_command_controller(af, action, dt=dt, gains=gains)
     run = mission_run(af, mission, controller=ctrl.kind, wind=spec, gains=gains, dt=dt,
                       limits=GuardLimits(), design_ctrl=ctrl, sensing=sensing,

@@ -138,11 +138,13 @@ def missing_for_position(sensing: Sensing | None) -> list[str]:
     return missing
 
 
-def check_mission_sensors(sensing: Sensing | None, mission_name: str) -> None:
-    """InputError (one line) when the board cannot fly a position mission."""
+def check_mission_sensors(sensing: Sensing | None, mission_name: str, *,
+                          argument: str = "--sensors") -> None:
+    """InputError (one line, naming ``argument``: the CLI's option, or a library's
+    parameter) when the board cannot fly a position mission."""
     missing = missing_for_position(sensing)
     if missing:
-        raise InputError(f"--sensors {sensing.name}: mission {mission_name!r} needs position "
+        raise InputError(f"{argument} {sensing.name}: mission {mission_name!r} needs position "
                          f"and height, and the board has no {' and no '.join(missing)} "
                          "(attitude and rate steps, margins and tuning work)")
 
