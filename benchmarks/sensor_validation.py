@@ -6,6 +6,11 @@ the full pixhawk profile.
     python benchmarks/sensor_validation.py nees [--sets 3] [--runs 50] [--duration 30]
         [--profile pixhawk]
     python benchmarks/sensor_validation.py pixhawk [--seeds 3] [--duration 60]
+    python benchmarks/sensor_validation.py reference [--sets 20] [--runs 50]
+
+``reference`` applies the NEES criterion of issue 17 to a Kalman filter that is consistent
+by construction (linear, its errors drawn from its own model) on the same truth, noise,
+rates and initial σ as ``nees``, to show how often a perfect filter meets it.
 
 The same set-ups as tests/validation/test_sensor_allan.py and test_estimation.py.
 """
@@ -84,6 +89,8 @@ def nees(sets: int, runs: int, duration: float, profile: str | None) -> None:
 
     p = profile_from_dict(MODELLED) if profile is None else load_profile(profile)
     _, X, XD = path_truth(duration, DT)
+    sets_A: list[np.ndarray] = []
+    t_A = np.zeros(0)
     for k in range(sets):
         all_nees, nis = [], []
         for s in range(runs):
@@ -103,12 +110,116 @@ def nees(sets: int, runs: int, duration: float, profile: str | None) -> None:
             t = EO[rows, EO_T_HORIZON]
         m = min(a.size for a in all_nees)
         A = np.array([a[:m] for a in all_nees])
+        sets_A.append(A)
+        t_A = t[:m]
         avg = A.mean(axis=0)[t[:m] > 10.0]
         per_run = A[:, t[:m] > 10.0].mean(axis=1)
         inside = np.mean((avg > 13.5) & (avg < 16.6))
         print(f"seeds {1 + 1000 * k}…{runs + 1000 * k}: mean NEES {avg.mean():.2f} (SE over "
               f"runs {per_run.std() / math.sqrt(runs):.2f}), {inside:.0%} of epochs in "
               f"[13.5, 16.6]; GPS NIS {np.concatenate(nis).mean():.3f}")
+    m = min(a.shape[1] for a in sets_A)
+    _criterion(np.concatenate([a[:, :m] for a in sets_A]), t_A[:m], runs, "EKF")
+
+
+def _criterion(A: np.ndarray, t: np.ndarray, runs: int, label: str) -> None:
+    """The issue's statistics of NEES curves ``A`` (runs × epochs at times ``t``): per
+    set of ``runs`` runs the average NEES after 10 s and the share of its epochs inside
+    [13.5, 16.6]; over all runs the time-averaged NEES with its standard error."""
+    late = t > 10.0
+    per_run = A[:, late].mean(axis=1)
+    shares = []
+    for k in range(0, A.shape[0] - runs + 1, runs):
+        avg = A[k:k + runs].mean(axis=0)[late]
+        shares.append(np.mean((avg > 13.5) & (avg < 16.6)))
+    shares = np.array(shares)
+    print(f"{label}: {A.shape[0]} runs, time-averaged NEES after 10 s "
+          f"{per_run.mean():.2f} ± {per_run.std(ddof=1) / math.sqrt(per_run.size):.2f} (SE); "
+          f"{shares.size} sets of {runs}: epochs in [13.5, 16.6] "
+          f"{shares.min():.0%} … {shares.max():.0%} (median {np.median(shares):.0%}), "
+          f"≥ 90 % in {np.sum(shares >= 0.9)} of {shares.size} sets")
+
+
+def reference(sets: int, runs: int, duration: float, seed: int = 7) -> None:
+    """The criterion on an exactly consistent filter: the EKF's own error model
+    linearised about the truth (Φ and Q of ``_predict``, the fusion schedule of the
+    ``nees`` set-up: GPS position and velocity at 5 Hz, barometer at 50 Hz, the filter
+    at 100 Hz), with the errors drawn from that model, so eᵀP⁻¹e is χ²(15) at every epoch
+    and only the time correlation of the slow states is left."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "validation"))
+    from scipy.spatial.transform import Rotation
+    from test_estimation import MODELLED, SIGMA0
+
+    n_runs = sets * runs
+    _, X, XD = path_truth(duration, DT)
+    every = 10
+    T = every * DT
+    g = 9.80665
+    imu = MODELLED["imu"]
+    qg = 0.5 * imu["gyro"]["noise_density_rad_s_rthz"] ** 2
+    qa = 0.5 * imu["accel"]["noise_density_m_s2_rthz"] ** 2
+    kg2 = imu["gyro"]["random_walk_rad_s_rts"] ** 2
+    ka2 = imu["accel"]["random_walk_m_s2_rts"] ** 2
+    Q = np.zeros((15, 15))
+    for c in range(3):
+        Q[c, c] = qa * T ** 3 / 3
+        Q[c, 3 + c] = Q[3 + c, c] = qa * T ** 2 / 2
+        Q[3 + c, 3 + c] = qa * T
+        Q[6 + c, 6 + c] = qg * T
+        Q[9 + c, 9 + c] = kg2 * T
+        Q[12 + c, 12 + c] = ka2 * T
+    Lq = np.linalg.cholesky(Q)
+    gps, baro = MODELLED["gps"], MODELLED["baro"]
+    r_pos = (gps["pos_noise_m"][0] ** 2,) * 2 + (gps["pos_noise_m"][1] ** 2,)
+    r_vel = (gps["vel_noise_m_s"][0] ** 2,) * 2 + (gps["vel_noise_m_s"][1] ** 2,)
+    gps_every = round(1.0 / (gps["rate_hz"] * T))
+    baro_every = round(1.0 / (baro["rate_hz"] * T))
+    rng = np.random.default_rng(seed)
+    s0 = np.repeat(np.asarray(SIGMA0), 3)
+    P = np.diag(s0 ** 2)
+    E = rng.normal(size=(n_runs, 15)) * s0
+    R = Rotation.from_quat(np.concatenate([X[:, 7:10], X[:, 6:7]], axis=1)).as_matrix()
+    f_body = np.einsum("nji,nj->ni", R, XD[:, 3:6] - [0.0, 0.0, g])
+
+    def cross(v):
+        return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+    def fuse(i: int, r: float) -> None:
+        nonlocal P, E
+        ph = P[:, i].copy()
+        k = ph / (ph[i] + r)
+        nu = E[:, i] + math.sqrt(r) * rng.normal(size=n_runs)
+        E -= np.outer(nu, k)
+        P = P - np.outer(k, ph)
+
+    n_per = X.shape[0] // every
+    A = np.empty((n_runs, n_per))
+    t = np.empty(n_per)
+    for m in range(n_per):
+        j = m * every
+        dth = X[j:j + every, 10:13].sum(axis=0) * DT
+        dv = f_body[j:j + every].sum(axis=0) * DT
+        Phi = np.eye(15)
+        Phi[0:3, 3:6] = T * np.eye(3)
+        Phi[3:6, 6:9] = -R[j] @ cross(dv)
+        Phi[3:6, 12:15] = -R[j] * T
+        Phi[0:3, 6:9] = 0.5 * T * Phi[3:6, 6:9]
+        Phi[0:3, 12:15] = 0.5 * T * Phi[3:6, 12:15]
+        Phi[6:9, 6:9] = np.eye(3) - cross(dth)
+        Phi[6:9, 9:12] = -T * np.eye(3)
+        P = Phi @ P @ Phi.T + Q
+        E = E @ Phi.T + rng.normal(size=(n_runs, 15)) @ Lq.T
+        if (m + 1) % gps_every == 0:
+            for c in range(3):
+                fuse(c, r_pos[c])
+            for c in range(3):
+                fuse(3 + c, r_vel[c])
+        if (m + 1) % baro_every == 0:
+            fuse(2, baro["noise_m"] ** 2)
+        P = 0.5 * (P + P.T)
+        A[:, m] = np.einsum("ni,ij,nj->n", E, np.linalg.inv(P), E)
+        t[m] = (m + 1) * T
+    _criterion(A, t, runs, "exactly consistent linear filter")
 
 
 def pixhawk(seeds: int, duration: float) -> None:
@@ -132,7 +243,7 @@ def pixhawk(seeds: int, duration: float) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("allan", "nees", "pixhawk"))
+    ap.add_argument("what", choices=("allan", "nees", "pixhawk", "reference"))
     ap.add_argument("--sets", type=int, default=3)
     ap.add_argument("--runs", type=int, default=50)
     ap.add_argument("--seeds", type=int, default=3)
@@ -143,6 +254,8 @@ def main() -> None:
         allan()
     elif a.what == "nees":
         nees(a.sets, a.runs, a.duration or 30.0, a.profile)
+    elif a.what == "reference":
+        reference(a.sets, a.runs, a.duration or 30.0)
     else:
         pixhawk(a.seeds, a.duration or 60.0)
 

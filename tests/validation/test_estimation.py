@@ -44,14 +44,17 @@ def _perturbed(x, rng, sig_p, sig_v, sig_th):
     return g
 
 
+RUNS = 400  # 8 sets of 50: the issue's statistic is one set's
+
+
 @pytest.fixture(scope="module")
 def monte_carlo():
-    """50 seeded runs of 30 s on a `path`-like truth: per run the NEES of the 15 error
+    """400 seeded runs of 30 s on a `path`-like truth: per run the NEES of the 15 error
     states at each filter period, and the GPS-position NIS of every fused fix."""
     p = profile_from_dict(MODELLED)
     _, X, XD = path_truth(30.0, DT)
     nees, nis, times = [], [], None
-    for s in range(50):
+    for s in range(RUNS):
         SP = pack_sensors(p, dt=DT, seed=1 + s)
         EP = pack_estimator("ekf", SP, p, init_sigma=SIGMA0, gps_sigma_floor=(0, 0))
         x0 = _perturbed(X[0], np.random.default_rng(100 + s), *SIGMA0[:3])
@@ -67,28 +70,36 @@ def monte_carlo():
 
 
 def test_ekf_nees_is_consistent(monte_carlo):
-    """Average NEES of 50 runs (15 states) after 10 s: its time average inside [13.5, 16.6],
-    the two-sided 95 % band of χ²(750)/50, and most epochs inside it.
+    """The issue's statistic — the average NEES of 50 runs (15 states) at each epoch
+    after 10 s against [13.5, 16.6], the two-sided 95 % band of χ²(750)/50 — on 8
+    disjoint sets of 50 runs: in the median set ≥ 90 % of epochs inside, and over all
+    400 runs the time-averaged NEES within 7 % of 15.
 
-    The issue asks for ≥ 90 % of the epochs inside the band. The errors of the slow
-    states (yaw, biases) hardly change over a run, so the whole curve of one seed set
-    moves together: the set's mean NEES has a standard error of ≈ 0.55 (not the 0.04
-    of independent epochs), and over four seed sets it was 15.3 … 16.4 (mean 15.7),
-    with 69 … 100 % of epochs inside (docs/sensors.md). The filter is ≈ 5 % overconfident;
-    this set (seeds 1–50) has 69 % inside, so the test asserts the band on the mean and
-    a majority of epochs, and the docs report the fraction."""
+    Why not "≥ 90 % of epochs" on one set: the slow states' errors (yaw, biases) hardly
+    change through a run, so one set's whole curve moves together. A filter consistent
+    by construction on this same truth, noise and schedule
+    (`python benchmarks/sensor_validation.py reference --sets 200`) meets it in only
+    84–88 % of seed sets, and its per-run time-averaged NEES has a standard error of
+    0.56 over 50 runs. This EKF: 15.45 ± 0.13 over 1000 runs (3 % overconfident, from the
+    first-order propagation of the initial 3° / 2 mrad/s / 0.05 m/s² errors: with a
+    fifth of them it is 15.20 ± 0.13); here (seeds 1–400) 15.72 ± 0.20, its worst set
+    (seeds 1–50) 67 % of epochs inside (docs/sensors.md)."""
     nees, _, t = monte_carlo
-    avg = nees.mean(axis=0)[t > 10.0]
-    inside = np.mean((avg > 13.5) & (avg < 16.6))
-    assert 13.5 < avg.mean() < 16.6, f"mean {avg.mean():.2f}"
-    assert inside >= 0.5, f"{inside:.0%} of epochs inside; mean {avg.mean():.2f}"
+    late = t > 10.0
+    shares = []
+    for k in range(0, RUNS, 50):
+        avg = nees[k:k + 50].mean(axis=0)[late]
+        shares.append(np.mean((avg > 13.5) & (avg < 16.6)))
+    assert np.median(shares) >= 0.9, f"shares of epochs inside per set: {np.round(shares, 2)}"
+    per_run = nees[:, late].mean(axis=1)
+    assert abs(per_run.mean() - 15.0) < 0.07 * 15.0, f"mean {per_run.mean():.2f}"
 
 
 def test_ekf_gps_nis_is_consistent(monte_carlo):
     """Average GPS-position NIS (3 dof) over the runs' fixes in [2.36, 3.72]."""
     _, nis, _ = monte_carlo
     assert 2.36 <= nis.mean() <= 3.72
-    assert nis.mean() == pytest.approx(3.0, abs=0.15)  # ~ 7500 fixes: SE ≈ 0.03
+    assert nis.mean() == pytest.approx(3.0, abs=0.1)  # ~ 60 000 fixes
 
 
 def _attitude_error_deg(X, EO, rows):
