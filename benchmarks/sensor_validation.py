@@ -7,6 +7,7 @@ the full pixhawk profile.
         [--profile pixhawk]
     python benchmarks/sensor_validation.py pixhawk [--seeds 3] [--duration 60]
     python benchmarks/sensor_validation.py reference [--sets 20] [--runs 50]
+    python benchmarks/sensor_validation.py directions [--runs 1000]
 
 ``reference`` applies the NEES criterion of issue 17 to a Kalman filter that is consistent
 by construction (linear, its errors drawn from its own model) on the same truth, noise,
@@ -222,6 +223,52 @@ def reference(sets: int, runs: int, duration: float, seed: int = 7) -> None:
     _criterion(A, t, runs, "exactly consistent linear filter")
 
 
+_ERR_NAMES = [f"{s}{c}" for s in ("p", "v", "θ", "bg", "ba") for c in "xyz"]
+
+
+def _directions_of_run(args: tuple[int, float, tuple[float, ...]]) -> list[tuple]:
+    seed, duration, epochs = args
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "validation"))
+    from test_estimation import MODELLED, SIGMA0, _perturbed
+
+    p = profile_from_dict(MODELLED)
+    _, X, XD = path_truth(duration, DT)
+    SP = pack_sensors(p, dt=DT, seed=seed)
+    EP = pack_estimator("ekf", SP, p, init_sigma=SIGMA0, gps_sigma_floor=(0, 0))
+    x0 = _perturbed(X[0], np.random.default_rng(99 + seed), *SIGMA0[:3])
+    _, B, EO, PS, rows = run_with_covariance(SP, EP, X, XD, x0, 10)
+    idx = np.rint(EO[rows, EO_T_HORIZON] / DT).astype(int)
+    e = error_state(X[idx], B[idx], EO[rows, EO_HORIZON:EO_HORIZON + 16])
+    out = []
+    for k in np.searchsorted(EO[rows, EO_T_HORIZON], epochs):
+        w, V = np.linalg.eigh(PS[k])
+        out.append(((V.T @ e[k]) ** 2 / w, V, w))
+    return out
+
+
+def directions(runs: int, duration: float) -> None:
+    """Where the NEES excess sits: each run's error projected on the eigenvectors of its
+    P at a few epochs, whitened, squared and averaged over the runs (1 for a consistent
+    filter, in every direction); the four furthest above 1, with what they are made of.
+    Eigenvectors are ordered by σ, so direction i is the i-th best determined in every
+    run (they turn little from one run to the next on the one truth)."""
+    from multiprocessing import Pool
+
+    epochs = (15.0, 20.0, 25.0, duration - 0.2)
+    with Pool() as pool:
+        res = pool.map(_directions_of_run, [(1 + s, duration, epochs) for s in range(runs)])
+    for j, te in enumerate(epochs):
+        Z = np.array([r[j][0] for r in res])
+        V, w = res[0][j][1], res[0][j][2]
+        m, se = Z.mean(0), Z.std(0, ddof=1) / math.sqrt(runs)
+        print(f"t = {te:g} s: NEES {Z.sum(1).mean():.2f}; furthest above 1:")
+        for i in np.argsort(-(m - 1.0) / se)[:4]:
+            top = np.argsort(-np.abs(V[:, i]))[:3]
+            parts = " ".join(f"{V[c, i]:+.2f} {_ERR_NAMES[c]}" for c in top)
+            print(f"  direction {i:2d} (σ {math.sqrt(w[i]):.2e}): {m[i]:.2f} ± {se[i]:.2f}"
+                  f"   ≈ {parts}")
+
+
 def pixhawk(seeds: int, duration: float) -> None:
     p = load_profile("pixhawk")
     _, X, XD = path_truth(duration, DT)
@@ -243,7 +290,7 @@ def pixhawk(seeds: int, duration: float) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("allan", "nees", "pixhawk", "reference"))
+    ap.add_argument("what", choices=("allan", "nees", "pixhawk", "reference", "directions"))
     ap.add_argument("--sets", type=int, default=3)
     ap.add_argument("--runs", type=int, default=50)
     ap.add_argument("--seeds", type=int, default=3)
@@ -254,6 +301,8 @@ def main() -> None:
         allan()
     elif a.what == "nees":
         nees(a.sets, a.runs, a.duration or 30.0, a.profile)
+    elif a.what == "directions":
+        directions(a.runs if a.runs != 50 else 1000, a.duration or 30.0)
     elif a.what == "reference":
         reference(a.sets, a.runs, a.duration or 30.0)
     else:
