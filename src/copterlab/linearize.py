@@ -524,10 +524,26 @@ class LinearModel:
 
 
 # ---------------------------------------------------------------------------
+_ROUNDOFF = 1e3 * np.finfo(float).eps  # of a matrix's largest entry
+
+
+def _without_roundoff(M: np.ndarray) -> np.ndarray:
+    """``M`` with the entries below _ROUNDOFF of its largest set to 0: products of exact
+    zeros and round-off in the Jacobian (1e-29 … 1e-81 where a coupling is structurally
+    absent) that the balancing would otherwise scale up to order one."""
+    m = float(np.abs(M).max()) if M.size else 0.0
+    return np.where(np.abs(M) <= _ROUNDOFF * m, 0.0, M)
+
+
 def _balanced(A, B, C, D):
     """Permutation and diagonal similarity T⁻¹AT, T⁻¹B, CT (scipy matrix_balance, with the
     permutation so a zero column such as the yaw angle's is isolated rather than scaled
-    without bound): changes no rank, eigenvalue or transfer function."""
+    without bound), of A and B cleared of round-off (:func:`_without_roundoff`): changes
+    no rank, eigenvalue or transfer function beyond round-off. Without the clearing, a
+    structural zero computed as 1e-37 on one machine and 0 on another balanced into a
+    different, rank-deficient matrix (quad-x-f450's PBH σ 2e-17 instead of 1e-4)."""
+    A = _without_roundoff(A)
+    B = _without_roundoff(B)
     Ab, T = matrix_balance(A, permute=True, separate=False)
     return Ab, np.linalg.solve(T, B), C @ T, D, T
 

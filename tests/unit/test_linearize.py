@@ -180,8 +180,9 @@ def test_controllable_and_observable_from_full_state(name, tri, quad):
     c = lm.controllability()
     assert c["controllable"] and lm.is_controllable
     assert c["uncontrollable_eigenvalues"] == []
-    # measured ≥ 2.9e-6 on every preset (an uncontrollable mode gives ~1e-18); the
-    # threshold is 1e-8
+    # measured 1.2e-5 … 1.1e-4 on the presets (an uncontrollable mode gives ~1e-18; before
+    # the Jacobian's round-off was cleared, 2e-17 on quad-x-f450 on an AVX-512 EPYC);
+    # the threshold is 1e-8
     assert c["pbh_min_sigma"] > 1e-7
     assert c["ctrb_rank"] == len(lm.state_names)
     assert lm.is_observable
