@@ -4,13 +4,14 @@ The loop was cut into named stages (sim/stages.py) with identity sensors and est
 before and after, every log of this set was compared bit for bit (docs/architecture.md).
 This test keeps that, to within what another machine can change: each scenario's log
 columns are recorded by their row count, mean, RMS, largest magnitude and 33 evenly
-spaced samples, and a run must reproduce each within 1e-8 of that largest magnitude plus 1e-9. Another CPU's
-or library build's last-bit differences (a different BLAS kernel in the trim or the LQR
-design: at most 7e-13 of a column's scale, measured with OPENBLAS_CORETYPE) pass; any
-change of the model, controller or loop moves them by far more. (The first record was a
-hash of the columns rounded to 12 digits, which a single last-bit difference anywhere
-in 2 million values flipped: it failed on an AVX-512 EPYC with today's numpy/scipy with
-no change of code.) A deliberate change of results re-records them with
+spaced samples, and a run must reproduce each within 1e-8 of that largest magnitude plus
+1e-9. Another CPU's or library build's last-bit differences (a different BLAS kernel in
+the trim or the LQR design: at most 7e-13 of a column's scale, measured with
+OPENBLAS_CORETYPE) pass; any change of the model, controller or loop moves them by far
+more. (The first record was a hash of the columns rounded to 12 digits, which a single
+last-bit difference anywhere in 2 million values flipped: it failed on an AVX-512 EPYC
+with today's numpy/scipy with no change of code.)
+A deliberate change of results re-records them with
 ``python tests/validation/test_stage_digests.py`` and says why in its commit.
 """
 
