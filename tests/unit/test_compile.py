@@ -128,3 +128,40 @@ def test_warmup_fills_a_cold_cache_and_doctor_reports_it_warm(tmp_path):
     again = json.loads(_cli(["warmup", "--json"], env).stdout)
     assert [p["kernels"] for p in again["parts"]] == [[], [], []]
     assert again["compile_s"] == 0
+
+
+@jit_on
+def test_the_predicted_loop_signature_is_the_one_a_flight_calls():
+    """`copterlab fly` compiles the closed loop before its trim from a predicted signature
+    (copterlab.sim.prewarm): after a real flight, compiling that signature adds no second
+    version of run_steps (a wrong prediction would compile the loop twice)."""
+    from copterlab.airframe import load_airframe
+    from copterlab.missions import load_mission
+    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.prewarm import loop_signature
+    from copterlab.sim.stages import run_steps
+
+    assert fly_mission(load_airframe("tricopter"), load_mission("hover")).passed
+    before = list(run_steps.signatures)
+    run_steps.compile(loop_signature(sensing=False))
+    assert list(run_steps.signatures) == before
+    assert loop_signature(sensing=True) is None  # with a board: not predicted
+
+
+@jit_on
+def test_the_prewarm_helper_compiles_the_derivative_and_the_figures_kernels(tmp_path):
+    """The helper process `copterlab fly` starts on a cold cache: from a pickled airframe
+    it compiles (and caches) the trim's derivative and the figures' kernels, exit 0."""
+    import pickle
+
+    from copterlab.airframe import load_airframe
+
+    path = tmp_path / "airframe.pickle"
+    path.write_bytes(pickle.dumps(load_airframe("quad-x-f450")))
+    cache = tmp_path / "numba"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    r = subprocess.run([sys.executable, "-m", "copterlab.sim.prewarm", str(path)],
+                       capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr
+    index = {p.name.split("-")[0].split(".")[-1] for p in cache.rglob("*.nbi")}
+    assert {"derivative_into", "quats_to_euler", "electrical_log"} <= index, index

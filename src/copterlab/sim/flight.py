@@ -49,6 +49,7 @@ from copterlab.sim.layout import (
     event_record,
     no_events,
 )
+from copterlab.sim.prewarm import compile_loop_first
 
 CHUNK_S = 1.0  # fly in chunks this long (s): progress, Ctrl-C keeps what was flown
 
@@ -276,7 +277,7 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
                 max_tilt_rad: float = FLIP_TILT_RAD,
                 overspeed_factor: float = OVERSPEED_FACTOR, sensors=None,
                 estimator: str | None = None, sensor_seed: int = 0,
-                log_sensors: bool = False) -> FlightResult:
+                log_sensors: bool = False, compile_first: bool = False) -> FlightResult:
     """Fly ``mission`` (a :class:`copterlab.missions.Mission`) on ``airframe``.
 
     ``wind`` overrides the mission's own wind (a WindSpec; None keeps the
@@ -311,6 +312,10 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     the estimate, its 1σ, the innovations and the test ratios. ``log_sensors`` keeps
     every sensor sample (the result's ``sensor_samples``: per sensor, a dict of columns at
     its own rate; :func:`copterlab.sim.sensing.sensor_sample_tables`).
+
+    ``compile_first``: on a cold cache, compile the closed loop before the trim while a
+    helper process compiles the derivative (:func:`copterlab.sim.prewarm.compile_loop_first`;
+    ``copterlab fly`` sets it: a cold first flight compiles on two cores).
     """
     from copterlab.sim.sensing import Sensing, resolve_sensing
 
@@ -321,6 +326,8 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     limits = GuardLimits(crash_speed_m_s, flyaway_distance_m, max_tilt_rad, overspeed_factor)
     t_wall = time.perf_counter()
     with watch_compiles() as watch:
+        if compile_first:
+            compile_loop_first(airframe, sensing=sensing is not None)
         run = mission_run(airframe, mission, controller=controller, wind=wind, gains=gains,
                           design_airframe=design_airframe, dt=dt, limits=limits,
                           sensing=sensing, sensor_seed=sensor_seed)

@@ -185,7 +185,8 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
     with compile_aware_progress(progress, f"flying {m.name} on {a.name}") as step:
         flight = fly_mission(a, m, controller=ctrl_kind, wind=w, gains=gains,
                              design_airframe=design, progress=step, sensors=sensing,
-                             sensor_seed=sensor_seed, log_sensors=log_sensors)
+                             sensor_seed=sensor_seed, log_sensors=log_sensors,
+                             compile_first=True)
     summary = flight.summary()
     summary["run_dir"] = str(run_dir)
 

@@ -1,0 +1,124 @@
+"""A cold first flight compiles on two cores (layer 8).
+
+On a cold numba cache a flight compiles two large trees one after the other: the
+plant's derivative (``derivative_into`` and the aerodynamics, propulsion and battery
+kernels under it: the hover trim's first call) and the closed loop (``run_steps`` with
+every stage). They share only the derivative, which ``run_steps`` reaches about half way
+through its typing. :func:`compile_loop_first` compiles the closed loop first, in this
+process, from the signature the flight will call it with (argument types depend on
+dtypes and layouts only, not on values, so no trim is needed for them), and — once numba
+really starts compiling, so never on a warm cache — starts a helper process
+(``python -m copterlab.sim.prewarm``) that compiles the derivative through a hover trim
+of the same airframe, then the kernels the figures use. Both write numba's cache; when
+``run_steps`` reaches the derivative it loads the helper's, and the trim that follows
+finds it compiled. If the helper is late, slow or fails, this process compiles what it
+needs itself, as before: the helper can only save time, never change a result.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from copterlab.airframe.model import Airframe
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def loop_signature(*, sensing: bool) -> tuple | None:
+    """The numba argument types of the single-vehicle ``run_steps`` call
+    (:func:`copterlab.sim.closed_loop._run_chunk`) without a flight board; None with one
+    (not precompiled)."""
+    if sensing:
+        return None
+    from numba.core import types
+
+    f1 = types.float64[::1]
+    f2 = types.float64[:, ::1]
+    i1 = types.int64[::1]
+    i = types.int64
+    return ((f1, i1) + (f1,) * 8 + (i, i, i) + (f2, f2, f2, f2, i1, f1)
+            + (types.Omitted(None),) * 4)
+
+
+def _spawn_helper(airframe: Airframe) -> subprocess.Popen | None:
+    fd, path = tempfile.mkstemp(prefix="copterlab-prewarm-", suffix=".pickle")
+    with os.fdopen(fd, "wb") as f:
+        pickle.dump(airframe, f)
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "copterlab.sim.prewarm", path],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, env=dict(os.environ))
+    except OSError:
+        Path(path).unlink(missing_ok=True)
+        return None
+
+    def _stop() -> None:
+        if proc.poll() is None:
+            proc.terminate()  # numba writes its cache files whole (rename), never half
+            try:
+                proc.wait(5.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        Path(path).unlink(missing_ok=True)
+
+    atexit.register(_stop)
+    return proc
+
+
+def compile_loop_first(airframe: Airframe, *, sensing: bool) -> None:
+    """Compile (or load) the closed loop for a flight of ``airframe`` before its trim,
+    with a helper process compiling the derivative meanwhile (module doc). Does nothing
+    with a flight board (its loop signature is not predicted), on one core, or when
+    ``COPTERLAB_NO_PREWARM`` is set."""
+    sig = loop_signature(sensing=sensing)
+    if sig is None or _cores() < 2 or os.environ.get("COPTERLAB_NO_PREWARM"):
+        return
+    from numba.core import event
+
+    from copterlab.sim.stages import run_steps
+
+    started: list = []
+
+    class _OnCompile(event.Listener):
+        def on_start(self, ev) -> None:
+            if not started:
+                started.append(_spawn_helper(airframe))
+
+        def on_end(self, ev) -> None:
+            pass
+
+    with event.install_listener("numba:compile", _OnCompile()):
+        run_steps.compile(sig)
+
+
+def _helper(path: str) -> None:
+    """The helper process: a hover trim of the pickled airframe (the derivative), then
+    the kernels of the figures and the report."""
+    with open(path, "rb") as f:
+        airframe = pickle.load(f)
+    from copterlab.dynamics import electrical_log, pack_params
+    from copterlab.frames import quats_to_euler
+    from copterlab.trim import hover_trim
+
+    trim = hover_trim(airframe)
+    x = np.ascontiguousarray(trim.state(altitude_m=1.0)[None, :])
+    u = np.ascontiguousarray(np.asarray(trim.inputs, dtype=float)[None, :])
+    quats_to_euler(np.ascontiguousarray(x[:, 6:10]))
+    electrical_log(x, u, pack_params(airframe))
+
+
+if __name__ == "__main__":
+    _helper(sys.argv[1])
