@@ -78,19 +78,61 @@ def test_a_flight_compiles_each_kernel_for_one_signature():
     res = fly_mission(load_airframe("tricopter"), load_mission("hover"))
     assert res.passed
     sigs = _kernel_signatures()
-    # a kernel with optional board arguments (run_steps' SP, EP, …) has one version
-    # without a board (omitted or None) and one with: group by which arguments are arrays
+    # a kernel with optional arguments (run_steps' board SP, EP, …, its compile-time
+    # options lqr, command, gusts) has one version for each set of them given (this
+    # process may have flown other flights before): group by which arguments are None
     several = {}
     for k, v in sigs.items():
         groups: dict[tuple, list] = {}
         for sig in v:
-            groups.setdefault(tuple(isinstance(t, types.Array) for t in sig), []).append(
-                tuple(map(str, sig)))
+            given = tuple(not isinstance(t, types.NoneType | types.Omitted) for t in sig)
+            groups.setdefault(given, []).append(tuple(map(str, sig)))
         for g in groups.values():
             if len(g) > 1:
                 several[k] = g
     assert not several, several
     assert len(derivative_into.signatures) == 1
+
+
+_PRUNING_SCRIPT = """
+import json
+from copterlab.airframe import load_airframe
+from copterlab.control.command import command_step
+from copterlab.control.lqr import lqr_step
+from copterlab.missions import load_mission, parse_wind_spec
+from copterlab.missions.wind import wind_step
+from copterlab.sim.flight import fly_mission
+from copterlab.sim.stages import run_steps
+
+def counts():
+    return {d.py_func.__name__: len(d.signatures)
+            for d in (run_steps, lqr_step, command_step, wind_step)}
+
+af, hover = load_airframe("tricopter"), load_mission("hover")
+out = {"pid": (fly_mission(af, hover).passed, counts())}
+out["lqr"] = (fly_mission(af, hover, controller="lqr",
+                          wind=parse_wind_spec("light+seed:3")).passed, counts())
+print(json.dumps(out))
+"""
+
+
+@jit_on
+def test_a_flight_compiles_only_its_controller_and_wind_model(tmp_path):
+    """The loop is compiled with the controllers and the wind model its flight uses: a
+    calm `pid` flight compiles no LQR, no command controller and no gust or turbulence
+    model; an LQR flight in turbulence then compiles a second loop, with those two. (In a
+    fresh process and cache folder: what is compiled, not what an earlier test loaded.)"""
+    script = tmp_path / "pruning.py"
+    script.write_text(_PRUNING_SCRIPT)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         env=env, timeout=1200)
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["pid"] == [True, {"run_steps": 1, "lqr_step": 0, "command_step": 0,
+                                 "wind_step": 0}]
+    assert got["lqr"] == [True, {"run_steps": 2, "lqr_step": 1, "command_step": 0,
+                                 "wind_step": 1}]
 
 
 def _cli(args, env, timeout=1200):

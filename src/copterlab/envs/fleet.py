@@ -27,7 +27,7 @@ from copterlab.estimation.layout import EO_SIZE, XE_SIZE
 from copterlab.missions.reference import reference_at
 from copterlab.missions.wind import W_SEED
 from copterlab.sensors.pack import SP_NR, SP_SEED, Y_BASE_SIZE
-from copterlab.sim.batch import patch_vehicle
+from copterlab.sim.batch import patch_vehicle, patched_loop_options
 from copterlab.sim.layout import (
     EV_TOUCHDOWN,
     EV_VZ_TOUCHDOWN,
@@ -45,7 +45,12 @@ from copterlab.sim.layout import (
     STATUS_LANDED,
     STATUS_NONFINITE,
 )
-from copterlab.sim.stages import init_bundle, init_sensing, run_steps, sensing_parts
+from copterlab.sim.stages import (
+    init_bundle,
+    init_sensing,
+    run_steps,
+    sensing_parts,
+)
 from copterlab.sim.sweep import draw_spec
 from copterlab.units import mah_to_coulomb
 
@@ -58,21 +63,24 @@ PARALLEL_MIN_VEHICLES = 256
 
 @njit(cache=True, parallel=True)
 def _fly_kernel(B, L, Q, P, Pw, C, Rp, E, W, G, k, n_steps, active, work, X, U, REF, FL, T,
-                SP=None, EP=None, XEL=None, YL=None):
+                SP=None, EP=None, XEL=None, YL=None, lqr=None, command=None, gusts=None):
     """``n_steps`` physics steps of every active vehicle (rows of the ``[vehicle, slot]``
     arrays), from its own step counter ``k[i]``, in parallel; nothing is logged (the
     zero-row log arrays are shared and never written). With a board, each vehicle's
     sensor suite (rows of ``SP``) and the shared estimator ``EP``: the loop's sensor and
     estimator stages run and the inner loops read the estimate (without one numba
-    prunes the branch, and the stages, from the compiled kernel)."""
+    prunes the branch, and the stages, from the compiled kernel). ``lqr``/``command``/
+    ``gusts``: run_steps' compile-time options (:func:`copterlab.sim.stages.loop_options`
+    of the fleet's controllers and winds)."""
     for i in prange(B.shape[0]):
         if active[i]:
             if SP is None:
                 run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
-                          work[i], X, U, REF, FL, T)
+                          work[i], X, U, REF, FL, T, lqr=lqr, command=command, gusts=gusts)
             else:
                 run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
-                          work[i], X, U, REF, FL, T, SP[i], EP, XEL, YL)
+                          work[i], X, U, REF, FL, T, SP[i], EP, XEL, YL, lqr=lqr,
+                          command=command, gusts=gusts)
 
 
 class Fleet:
@@ -127,6 +135,9 @@ class Fleet:
         lo = np.array([sv.angle_min_rad for sv in af.servos])
         hi = np.array([sv.angle_max_rad for sv in af.servos])
         self._servo_mid, self._servo_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        # the loop's compile-time options, for whatever an episode draws (one compiled
+        # version a task: not recompiled when a draw changes the wind)
+        self._loop_options = patched_loop_options(s.C, s.W, task.ov_tgt, task.ov_idx)
 
     # --- episodes ---------------------------------------------------------------------
     def reset_vehicle(self, i: int, rng: np.random.Generator) -> None:
@@ -247,7 +258,8 @@ def fly(fleet: Fleet, active: np.ndarray, n_steps: int) -> None:
     try:
         board = () if fleet.SP is None else (fleet.SP, *fleet._sensing_logs)
         _fly_kernel(fleet.B, s.L, s.Q, fleet.P, fleet.Pw, fleet.C, s.Rp, s.E, fleet.W, s.G,
-                    fleet.k, int(n_steps), active, fleet._work, *fleet._logs, *board)
+                    fleet.k, int(n_steps), active, fleet._work, *fleet._logs, *board,
+                    **fleet._loop_options)
     finally:
         if one:
             numba.set_num_threads(threads)

@@ -71,6 +71,17 @@ def pack_wind(spec=None) -> np.ndarray:
     return W
 
 
+def wind_is_steady(W: np.ndarray) -> bool:
+    """Whether :func:`wind_step` gives only the constant wind for the packed wind ``W``
+    (one vehicle's, or a ``[slot, vehicle]`` array: for every vehicle): no gust (its
+    duration not > 0) and no turbulence (both intensities ≤ 0) — the tests
+    ``wind_step`` makes. The closed loop then leaves ``wind_step`` out of its compiled
+    code (:func:`copterlab.sim.stages.plant_stage`'s ``gusts``)."""
+    W = np.asarray(W, dtype=float)
+    return bool(np.all(~(W[W_GUST_DUR] > 0.0)) and np.all(W[W_SIGMA_H] <= 0.0)
+                and np.all(W[W_SIGMA_V] <= 0.0))
+
+
 @kernel
 def dryden_scales(altitude_m: float) -> tuple[float, float]:
     """(L_horizontal, L_vertical) in m at ``altitude_m`` (MIL-F-8785C low altitude)."""

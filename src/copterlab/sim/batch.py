@@ -55,6 +55,8 @@ from numba import njit, prange
 
 from copterlab.airframe.model import IDX_POS, Airframe
 from copterlab.control.cascade import (
+    CTRL_COMMAND,
+    CTRL_LQR,
     REF_SIZE,
 )
 from copterlab.control.registry import check_controller
@@ -66,6 +68,7 @@ from copterlab.errors import InputError
 from copterlab.estimation.layout import EO_SIZE, XE_SIZE
 from copterlab.integrate import DEFAULT_DT
 from copterlab.logschema import CHARGE_USED
+from copterlab.missions.wind import W_GUST_DUR, W_SIGMA_H, W_SIGMA_V
 from copterlab.sensors.pack import SP_NR, Y_BASE_SIZE
 from copterlab.sim.closed_loop import LoopSetup
 from copterlab.sim.layout import (
@@ -99,7 +102,7 @@ from copterlab.sim.layout import (
     sensing_sizes,
 )
 from copterlab.sim.paths import OP_SCALE, OP_SET, TGT_C, TGT_P, TGT_W, patch_table
-from copterlab.sim.stages import init_bundle, init_sensing, run_steps
+from copterlab.sim.stages import init_bundle, init_sensing, loop_options, run_steps
 from copterlab.units import coulomb_to_mah, mah_to_coulomb
 
 
@@ -166,12 +169,13 @@ def _col(a, i):
 @njit(cache=True)
 def _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov_tgt, ov_idx,
                  ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log, n_logged,
-                 SP, EP):
+                 SP, EP, lqr, command, gusts):
     """Vehicle ``i`` of the batch: its own copies of every array (nothing written is shared
     between threads), patched, set up by the same init kernels as a single run and flown
     by the same stages (:func:`copterlab.sim.stages.run_steps`); its final bundle is
     column ``i`` of ``B_all``. ``SP``/``EP`` ([slot, vehicle]; None: no sensors): the
-    sensor suites (a column each: per-vehicle seeds) and estimators."""
+    sensor suites (a column each: per-vehicle seeds) and estimators. ``lqr``/``command``/
+    ``gusts``: run_steps' compile-time options (:func:`copterlab.sim.stages.loop_options`)."""
     Pi = _col(P, i)
     Ci = _col(C, i)
     Wi = _col(W, i)
@@ -204,10 +208,11 @@ def _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov
         no_xel = np.empty((0, XE_SIZE + EO_SIZE))
         no_yl = np.empty((0, Y_BASE_SIZE + int(SPi[SP_NR])))
         j = run_steps(B, L, Qi, Pi, Pw, Ci, Rpi, Ei, Wi, G, 0, n_steps, log_every, work, X,
-                      no_u, REF, no_flags, T, SPi, EPi, no_xel, no_yl)
+                      no_u, REF, no_flags, T, SPi, EPi, no_xel, no_yl, lqr=lqr,
+                      command=command, gusts=gusts)
     else:
         j = run_steps(B, L, Qi, Pi, Pw, Ci, Rpi, Ei, Wi, G, 0, n_steps, log_every, work, X,
-                      no_u, REF, no_flags, T)
+                      no_u, REF, no_flags, T, lqr=lqr, command=command, gusts=gusts)
     s = L[L_SM]
     o_ev = L[L_EV]
     B[s + SM_TOUCHDOWN] = B[o_ev + EV_TOUCHDOWN]
@@ -223,12 +228,13 @@ def _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov
 @njit(cache=True, parallel=True)
 def batch_kernel(L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov_tgt, ov_idx,
                  ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log, n_logged,
-                 SP=None, EP=None):
-    """Every vehicle of the batch, in parallel over the cores."""
+                 SP=None, EP=None, lqr=None, command=None, gusts=None):
+    """Every vehicle of the batch, in parallel over the cores (``lqr``/``command``/
+    ``gusts``: :func:`plan_loop_options`)."""
     for i in prange(B_all.shape[1]):
         _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov_tgt,
                      ov_idx, ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log,
-                     n_logged, SP, EP)
+                     n_logged, SP, EP, lqr, command, gusts)
 
 
 # ---------------------------------------------------------------------------
@@ -695,6 +701,28 @@ def simulate_batch(airframe: Airframe, mission, *, n: int,
                                for k, v in (overrides or {}).items()})
 
 
+def patched_loop_options(C: np.ndarray, W: np.ndarray, ov_tgt: np.ndarray,
+                         ov_idx: np.ndarray) -> dict[str, bool | None]:
+    """The compile-time loop options (:func:`copterlab.sim.stages.loop_options`) of
+    vehicles flying the packed controllers ``C`` in the winds ``W`` (one vehicle's, or
+    ``[slot, vehicle]``) after the overrides ``ov_tgt``/``ov_idx``
+    (:func:`patch_vehicle`'s): steady wind only when every wind is steady and no override
+    sets a gust's duration or a turbulence intensity; every controller kind when an
+    override sets the kind (no override name does)."""
+    kinds = {float(k) for k in np.unique(np.atleast_1d(C[0]))}
+    if np.any((ov_tgt == TGT_C) & (ov_idx == 0)):
+        kinds |= {float(CTRL_LQR), float(CTRL_COMMAND)}
+    if np.any((ov_tgt == TGT_W) & np.isin(ov_idx, (W_GUST_DUR, W_SIGMA_H, W_SIGMA_V))):
+        W = np.array(W, dtype=float)
+        W[W_SIGMA_H] = 1.0  # not steady: the loop keeps its gust and turbulence code
+    return loop_options(sorted(kinds), W)
+
+
+def plan_loop_options(plan: BatchPlan) -> dict[str, bool | None]:
+    """The batch's compile-time loop options (:func:`patched_loop_options`)."""
+    return patched_loop_options(plan.C, plan.W, plan.ov_tgt, plan.ov_idx)
+
+
 def run_plan(plan: BatchPlan, *, threads: int | None = None,
              overrides: dict[str, np.ndarray] | None = None,
              log_reference: bool = False) -> BatchResult:
@@ -724,7 +752,8 @@ def run_plan(plan: BatchPlan, *, threads: int | None = None,
         batch_kernel(plan.L, plan.Q, plan.x0, plan.u0, plan.cs0, plan.P, plan.C, plan.Rp,
                      plan.E, plan.W, plan.G, plan.n_steps, plan.log_every, plan.ov_tgt,
                      plan.ov_idx, plan.ov_op, plan.ov_col, plan.ov_val, plan.fix_inertia,
-                     B_all, X_log, T_log, REF_log, n_logged, plan.SP, plan.EP)
+                     B_all, X_log, T_log, REF_log, n_logged, plan.SP, plan.EP,
+                     **plan_loop_options(plan))
         wall = time.perf_counter() - t0
         used = numba.get_num_threads()
     finally:

@@ -54,7 +54,7 @@ from copterlab.sim.layout import (
     no_events,
     sensing_sizes,
 )
-from copterlab.sim.stages import init_bundle, init_sensing, run_steps
+from copterlab.sim.stages import init_bundle, init_sensing, loop_options, run_steps
 
 GUARDS_OFF = GuardLimits(float("inf"), float("inf"), math.pi, float("inf"))
 
@@ -170,7 +170,8 @@ def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every, SP=None, EP=N
     # re-generated the machine code of the whole loop once more (~1 s of a cold compile)
     # for a handful of allocations a chunk. With a board (SP, EP) the estimate's log and
     # (log_samples) every step's measurements beside the rest; without one run_steps is
-    # called without its board arguments, the version that prunes the sensing stages.
+    # called without its board arguments, the version that prunes the sensing stages; the
+    # controllers and the wind model the flight does not use are left out too.
     nx = int(L[L_SIZE_OFFSET + L_X])
     nu = int(L[L_SIZE_OFFSET + L_U])
     n_log = (n_steps + log_every - 1) // log_every + 1  # the last step is always logged
@@ -181,14 +182,15 @@ def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every, SP=None, EP=N
     FLAGS = np.zeros(n_log, dtype=np.int64)
     Pw = P.copy()  # the wind is written into the packed parameters each step
     work = np.empty((5, nx))
+    opts = loop_options((C[0],), W)
     if SP is None:
         j = run_steps(B, L, Q, P, Pw, C, Rp, E, W, G, k0, n_steps, log_every, work, X, U,
-                      REF, FLAGS, T)
+                      REF, FLAGS, T, **opts)
         return X, U, REF, FLAGS, T, j, None, None
     XEL = np.zeros((n_log, XE_SIZE + EO_SIZE))
     YL = np.zeros((n_steps if log_samples else 0, Y_BASE_SIZE + int(SP[SP_NR])))
     j = run_steps(B, L, Q, P, Pw, C, Rp, E, W, G, k0, n_steps, log_every, work, X, U, REF,
-                  FLAGS, T, SP, EP, XEL, YL)
+                  FLAGS, T, SP, EP, XEL, YL, **opts)
     return X, U, REF, FLAGS, T, j, XEL, YL
 
 

@@ -16,7 +16,9 @@ One physics step runs these stage kernels in this fixed order (docs/architecture
 6. **actuators** — the battery policy's throttle cut, disarm after touchdown, the
    transport delay, the zero-order hold (motor, ESC, battery and servo dynamics
    are states of the plant);
-7. **plant** — the wind at this step, then one RK4 step of the full model;
+7. **plant** — the wind at this step (in steady wind, the constant wind: the gust and
+   turbulence code is then pruned from the compiled loop), then one RK4 step of the
+   full model;
 8. **events and guards** — non-finite state, touchdown, and the runtime guards
    (fly-away, flip, crash, rotor over-speed), checked after every step;
 9. **metrics** — the per-run summary (``Q_SUMMARY``: batches);
@@ -35,7 +37,7 @@ import numpy as np
 
 from copterlab.airframe.model import IDX_POS, IDX_QUAT, IDX_ROTOR, IDX_VEL
 from copterlab.control.cascade import REF_POS, REF_SIZE
-from copterlab.control.step import allocation_step, controller_step
+from copterlab.control.step import allocation_step, controller_options, controller_step
 from copterlab.dynamics import (
     MOTOR_ELECTRIC,
     P_GLOBAL_SIZE,
@@ -64,7 +66,7 @@ from copterlab.estimation.step import estimator_init, estimator_step
 from copterlab.integrate import STATUS_NONFINITE, STATUS_OK, rk4_step
 from copterlab.jit import kernel
 from copterlab.missions.reference import landing_reference, reference_at
-from copterlab.missions.wind import WS_LAST, wind_step
+from copterlab.missions.wind import W_CONST, WS_LAST, wind_is_steady, wind_step
 from copterlab.sensors.kernels import sensors_init, sensors_step
 from copterlab.sensors.pack import (
     S_BARO,
@@ -156,6 +158,18 @@ from copterlab.sim.layout import (
 
 # ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
 # (copterlab/jit.py).
+
+
+def loop_options(kinds, W: np.ndarray) -> dict[str, bool | None]:
+    """:func:`run_steps`' compile-time options ``lqr``, ``command`` and ``gusts`` for a
+    loop flying controllers of these ``kinds`` (each vehicle's ``C[0]``) in the packed
+    wind ``W`` (one vehicle's or ``[slot, vehicle]``): True compiles that part into the
+    loop, None leaves it out (:func:`copterlab.control.step.controller_options`,
+    :func:`copterlab.missions.wind.wind_is_steady`). Every caller passes all three, so
+    that one set of options is one compiled version whoever calls."""
+    lqr, command = controller_options(kinds)
+    return {"lqr": lqr, "command": command,
+            "gusts": None if wind_is_steady(W) else True}
 
 
 @kernel
@@ -357,12 +371,21 @@ def actuator_stage(t: float, E: np.ndarray, ev: np.ndarray, nr: int, delay: int,
 # --- 7. plant ----------------------------------------------------------------------------
 @kernel
 def plant_stage(t: float, k: int, dt: float, x: np.ndarray, u: np.ndarray, P: np.ndarray,
-                Pw: np.ndarray, W: np.ndarray, ws: np.ndarray, work: np.ndarray) -> None:
+                Pw: np.ndarray, W: np.ndarray, ws: np.ndarray, work: np.ndarray,
+                gusts=None) -> None:
     """The wind at step ``k`` (its turbulence scaled by the speed through the mean air
-    mass), written into ``Pw``, then one RK4 step of ``x`` in place."""
+    mass), written into ``Pw``, then one RK4 step of ``x`` in place.
+
+    ``gusts`` None (steady wind, :func:`copterlab.missions.wind.wind_is_steady`): the
+    wind is ``W``'s constant wind, what ``wind_step`` computes then, and ``wind_step``
+    is left out of the compiled code."""
     wind = ws[WS_LAST : WS_LAST + 3]  # a view: the last wind persists in ws
-    wind_step(t, dt, k, W, ws, x[3] - P[P_WIND], x[4] - P[P_WIND + 1], x[5] - P[P_WIND + 2],
-              -x[2], wind)
+    if gusts is None:
+        for c in range(3):
+            wind[c] = W[W_CONST + c]
+    else:
+        wind_step(t, dt, k, W, ws, x[3] - P[P_WIND], x[4] - P[P_WIND + 1],
+                  x[5] - P[P_WIND + 2], -x[2], wind)
     for c in range(3):
         Pw[P_WIND + c] = P[P_WIND + c] + wind[c]
     rk4_step(t, x, u, Pw, dt, work)
@@ -517,7 +540,8 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
               C: np.ndarray, Rp: np.ndarray, E: np.ndarray, W: np.ndarray, G: np.ndarray,
               k0: int, n_steps: int, log_every: int, work: np.ndarray, X: np.ndarray,
               U: np.ndarray, REF: np.ndarray, FLAGS: np.ndarray, T: np.ndarray,
-              SP=None, EP=None, XEL=None, YL=None) -> int:
+              SP=None, EP=None, XEL=None, YL=None, lqr=None, command=None,
+              gusts=None) -> int:
     """Fly physics steps ``k0 … k0 + n_steps − 1`` (t = k·dt) of the vehicle whose bundle
     is ``B`` (layout ``L``), the stages in the module's order; the bundle carries
     everything from one call to the next, so a run flown in chunks equals one flown
@@ -535,6 +559,11 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
     the estimator's outputs beside ``T``, ``YL`` ((n_steps or 0, y size)) the
     measurements of every step. Without them (None, the default) both stages are left
     out of the compiled loop and the controller reads the true state.
+
+    ``lqr``, ``command`` and ``gusts`` (True or None, :func:`loop_options`) choose at
+    compile time whether the loop contains the LQR, the command controller, and the
+    gust and turbulence model: None leaves each out (a vehicle flying a controller left
+    out commands NaN).
     """
     nx = L[L_SIZE_OFFSET + L_X]
     nu = L[L_SIZE_OFFSET + L_U]
@@ -586,10 +615,10 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
             estimator_stage(t, x, SP, EP, ys, xe)
             xc = xe[ES_SIZE : ES_SIZE + nx]
         if kc == 0:
-            flags = controller_step(xc, ref, C, cs, v_bus, wrench, u_cmd)
-            flags = allocation_step(wrench, C, cs, v_bus, u_cmd, flags)
+            flags = controller_step(xc, ref, C, cs, v_bus, wrench, u_cmd, lqr, command)
+            flags = allocation_step(wrench, C, cs, v_bus, u_cmd, flags, command)
             actuator_stage(t, E, ev, nr, delay, u_cmd, u, u_pending)
-        plant_stage(t, k, dt, x, u, P, Pw, W, ws, work)
+        plant_stage(t, k, dt, x, u, P, Pw, W, ws, work, gusts)
         if SP is not None:
             # the IMU's next input: the derivative RK4 took at the step's end (k4, at
             # x + dt·k3 under the held inputs), no derivative of its own
