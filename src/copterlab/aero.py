@@ -95,7 +95,7 @@ def aero_block_size(n_table: int, n_geometry: int) -> int:
 
 
 # ---------------------------------------------------------------------------
-@kernel
+@kernel(python=True)
 def bem_axial(u_tip: float, v_c: float, vip2: float, g: float, c: float,
               theta: float) -> float:
     """Free-air induced velocity w (m/s) of the blade-element momentum balance with the
@@ -157,7 +157,7 @@ def bem_inflow(u_tip: float, v_c: float, vip2: float, deficit: float, c: float,
     return w, v_c + (1.0 - deficit) * w
 
 
-@kernel
+@kernel(python=True)
 def bem_loads(u_tip: float, v: float, vip2: float, rho_a: float, radius: float, c: float,
               theta: float, sigma_cd0: float) -> tuple[float, float, float]:
     """Thrust (N), shaft torque (N·m) and the H-force coefficient h (N·s/m; F_H = −h v_ip)

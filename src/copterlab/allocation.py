@@ -209,14 +209,14 @@ def allocate_scalar(A: np.ndarray, t_req: float, roll: float, pitch: float, yaw:
     return flags
 
 
-@kernel
+@kernel(python=True)
 def allocate(A: np.ndarray, w_req: np.ndarray, thrust: np.ndarray, angle: np.ndarray) -> int:
     """Allocate [thrust up (N), roll, pitch, yaw torque (N·m)] to rotor thrusts (N) and
     servo angles (rad), written into ``thrust`` and ``angle``. Returns saturation flags."""
     return allocate_scalar(A, w_req[0], w_req[1], w_req[2], w_req[3], thrust, angle)
 
 
-@kernel
+@kernel(python=True)
 def thrust_to_speed(A: np.ndarray, thrust: np.ndarray, speed: np.ndarray) -> None:
     """Rotor speed (rad/s) for each rotor thrust (N): Ω = √(T/k)."""
     for i in range(int(A[A_NR])):

@@ -147,7 +147,7 @@ CONTACT_VEL_EPS = 0.01
 # (copterlab/jit.py).
 
 
-@kernel
+@kernel(python=True)
 def count(P: np.ndarray, slot: int) -> int:
     """A count stored in P (rotors, servos, gear points), known to the compiler to be
     >= 0: indices built from it then need no negative-index wraparound (an add, a
@@ -156,7 +156,7 @@ def count(P: np.ndarray, slot: int) -> int:
     return n if n > 0 else 0
 
 
-@kernel
+@kernel(python=True)
 def servo_base(P: np.ndarray) -> int:
     """Offset in the parameter pack ``P`` of the first servo block (after the rotor blocks)."""
     return P_GLOBAL_SIZE + count(P, P_N_ROTORS) * ROTOR_STRIDE
@@ -169,7 +169,7 @@ def gear_base(P: np.ndarray) -> int:
     return servo_base(P) + count(P, P_N_SERVOS) * SERVO_STRIDE
 
 
-@kernel
+@kernel(python=True)
 def aero_base(P: np.ndarray) -> int:
     """Offset in ``P`` of the aero block (copterlab.aero), after the contact points."""
     return gear_base(P) + (count(P, P_N_GEAR) + count(P, P_N_BODY)) * GEAR_STRIDE
@@ -343,7 +343,7 @@ def rotor_axis_body(P: np.ndarray, x: np.ndarray, i: int) -> np.ndarray:
     return n
 
 
-@kernel
+@kernel(python=True)
 def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot: np.ndarray):
     """Write dx/dt into ``xdot``.
 
@@ -562,7 +562,7 @@ def derivative_into(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, xdot:
             xdot[k] = 0.0
 
 
-@kernel(forceinline=True)
+@kernel(forceinline=True, python=True)
 def state_of_charge(x: np.ndarray, P: np.ndarray) -> float:
     """Battery state of charge (0..1) from the charge-used state."""
     k = IDX_ROTOR + count(P, P_N_ROTORS) + count(P, P_N_SERVOS)
@@ -753,7 +753,7 @@ def _deepest_point(x: np.ndarray, P: np.ndarray, first: int, n: int) -> float:
     return deepest
 
 
-@kernel
+@kernel(python=True)
 def gear_penetration(x: np.ndarray, P: np.ndarray) -> float:
     """Deepest landing-gear point below the ground plane (m; <= 0 when airborne)."""
     return _deepest_point(x, P, gear_base(P), count(P, P_N_GEAR))

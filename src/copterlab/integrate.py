@@ -34,7 +34,7 @@ def normalize_quat_inplace(x: np.ndarray) -> None:
         x[k] *= inv_n
 
 
-@kernel
+@kernel(python=True)
 def rk4_step(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, dt: float,
              work: np.ndarray) -> None:
     """Advance ``x`` in place by one RK4 step; ``work`` is a (5, n_x) scratch array."""

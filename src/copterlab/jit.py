@@ -37,10 +37,12 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from numba import njit
+from numba.core.caching import FunctionCache
+from numba.core.registry import CPUDispatcher
 
 
 def kernel(fn: Callable | None = None, *, inline: bool = False,
-           forceinline: bool = False) -> Callable:
+           forceinline: bool = False, python: bool = False) -> Callable:
     """Compile ``fn`` as a hot-path kernel (see the module docstring).
 
     ``@kernel(inline=True)`` inlines it into its callers at numba's IR level
@@ -58,14 +60,70 @@ def kernel(fn: Callable | None = None, *, inline: bool = False,
     Kernels get no C-callable wrapper (``no_cfunc_wrapper``: nothing takes a kernel's
     address; the wrapper was generated and optimised for each one) and set
     ``forceinline`` explicitly (numba passes an unset one on from the caller being
-    compiled, so what a kernel compiled as would depend on which caller came first)."""
+    compiled, so what a kernel compiled as would depend on which caller came first).
+
+    Nor, unless ``python=True``, the CPython wrapper that boxes and unboxes the
+    arguments of a call from Python (``no_cpython_wrapper``): most kernels are called
+    only by other kernels, and each wrapper was lowered, optimised and compiled to
+    machine code for nothing (−0.6 s of a cold ``fly path``, docs/performance.md). A
+    kernel that copterlab calls from Python code says ``python=True``; a call from
+    Python to one that does not (a test, an interactive session) still works: it goes
+    to a twin compiled with the wrapper (:class:`KernelDispatcher`)."""
     opts = dict(cache=True, _nrt=False, error_model="numpy", no_cfunc_wrapper=True,
                 forceinline=forceinline)
     if inline:
         opts["inline"] = "always"
-    if fn is None:
-        return lambda f: _one_signature(njit(**opts)(f))
-    return _one_signature(njit(**opts)(fn))
+    if not python:
+        opts["no_cpython_wrapper"] = True
+
+    def make(f: Callable) -> Callable:
+        d = njit(**opts)(f)
+        if not python and isinstance(d, CPUDispatcher):  # not under NUMBA_DISABLE_JIT
+            d.__class__ = KernelDispatcher
+        return _one_signature(d)
+
+    return make if fn is None else make(fn)
+
+
+class KernelDispatcher(CPUDispatcher):
+    """A kernel compiled without its CPython wrapper (``@kernel`` without
+    ``python=True``): compiled code calls its compiled versions as usual, and a call
+    from Python goes to its twin, the same function compiled with the wrapper (made at
+    the first such call, cached apart: :class:`_TwinCache`). Without the wrapper numba's
+    own entry point would crash the interpreter. :func:`python_twins` lists the kernels
+    that have one; a flight makes none (``tests/unit/test_compile.py``)."""
+
+    _python_twin = None
+
+    def __call__(self, *args, **kws):
+        """Call the twin compiled with the CPython wrapper (made at the first call)."""
+        twin = self._python_twin
+        if twin is None:
+            opts = {k: v for k, v in self.targetoptions.items() if k != "no_cpython_wrapper"}
+            twin = njit(**opts)(self.py_func)
+            twin._cache = _TwinCache(self.py_func)
+            self._python_twin = twin
+            _TWINS.append(f"{self.py_func.__module__}.{self.py_func.__qualname__}")
+        return twin(*args, **kws)
+
+
+_TWINS: list[str] = []
+
+
+def python_twins() -> list[str]:
+    """The kernels (module.qualname) called from Python in this process although their
+    ``@kernel`` does not say ``python=True`` (each got a twin with a CPython wrapper)."""
+    return list(_TWINS)
+
+
+class _TwinCache(FunctionCache):
+    """A twin's cache: the kernel's own cache files, its index keys tagged, so that the
+    twin (with the CPython wrapper) and the kernel (without) never load each other's
+    code (numba's key holds the signature, the machine and the bytecode, not the
+    compile flags)."""
+
+    def _index_key(self, sig, codegen):
+        return (super()._index_key(sig, codegen), "cpython-wrapper")
 
 
 def _one_signature(dispatcher):

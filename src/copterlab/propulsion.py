@@ -60,7 +60,7 @@ def prop_coeffs(ct: float, cp: float, diameter_m: float, rho: float) -> tuple[fl
 # (copterlab/jit.py).
 
 
-@kernel(forceinline=True)
+@kernel(forceinline=True, python=True)
 def cell_ocv(soc: float) -> float:
     """Open-circuit voltage (V) of one LiPo cell at state of charge ``soc`` (0..1, clamped).
 

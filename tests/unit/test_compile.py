@@ -62,6 +62,42 @@ def _kernel_signatures() -> dict[str, list]:
     return out
 
 
+_TWIN_SCRIPT = """
+import numpy as np
+from copterlab.jit import KernelDispatcher, kernel, python_twins
+
+@kernel
+def _inner(a, i):
+    return a[i] * 2.0
+
+@kernel(python=True)
+def _outer(a):
+    return _inner(a, 1) + 1.0
+
+a = np.arange(3.0)
+assert isinstance(_inner, KernelDispatcher) and not isinstance(_outer, KernelDispatcher)
+assert _outer(a) == 3.0 and python_twins() == []
+assert _inner(a, 2) == 4.0  # from Python: the twin with the CPython wrapper
+print(python_twins())
+"""
+
+
+@jit_on
+def test_a_kernel_without_its_cpython_wrapper_is_callable_from_python(tmp_path):
+    """A kernel compiled without the CPython wrapper (the default) serves compiled callers;
+    called from Python it goes to its twin, compiled with the wrapper, in a fresh cache
+    folder and then from the cache (the twin's and the kernel's cached code are kept
+    apart: loading the other's would crash)."""
+    script = tmp_path / "twin.py"
+    script.write_text(_TWIN_SCRIPT)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    for _ in range(2):  # cold, then from the cache
+        out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                             env=env, timeout=600)
+        assert out.returncode == 0, out.stderr
+        assert json.loads(out.stdout.strip().replace("'", '"')) == ["__main__._inner"]
+
+
 @jit_on
 def test_a_flight_compiles_each_kernel_for_one_signature():
     """After a trim and a mission flight (and its log's post-processing), every copterlab
@@ -99,6 +135,7 @@ import json
 from copterlab.airframe import load_airframe
 from copterlab.control.command import command_step
 from copterlab.control.lqr import lqr_step
+from copterlab.jit import python_twins
 from copterlab.missions import load_mission, parse_wind_spec
 from copterlab.missions.wind import wind_step
 from copterlab.sim.flight import fly_mission
@@ -112,6 +149,7 @@ af, hover = load_airframe("tricopter"), load_mission("hover")
 out = {"pid": (fly_mission(af, hover).passed, counts())}
 out["lqr"] = (fly_mission(af, hover, controller="lqr",
                           wind=parse_wind_spec("light+seed:3")).passed, counts())
+out["twins"] = python_twins()
 print(json.dumps(out))
 """
 
@@ -120,8 +158,10 @@ print(json.dumps(out))
 def test_a_flight_compiles_only_its_controller_and_wind_model(tmp_path):
     """The loop is compiled with the controllers and the wind model its flight uses: a
     calm `pid` flight compiles no LQR, no command controller and no gust or turbulence
-    model; an LQR flight in turbulence then compiles a second loop, with those two. (In a
-    fresh process and cache folder: what is compiled, not what an earlier test loaded.)"""
+    model; an LQR flight in turbulence then compiles a second loop, with those two. And
+    every kernel the flights call from Python is compiled with its CPython wrapper
+    (``@kernel(python=True)``): none needed a twin. (In a fresh process and cache folder:
+    what is compiled, not what an earlier test loaded.)"""
     script = tmp_path / "pruning.py"
     script.write_text(_PRUNING_SCRIPT)
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
@@ -133,6 +173,7 @@ def test_a_flight_compiles_only_its_controller_and_wind_model(tmp_path):
                                  "wind_step": 0}]
     assert got["lqr"] == [True, {"run_steps": 2, "lqr_step": 1, "command_step": 0,
                                  "wind_step": 1}]
+    assert got["twins"] == []
 
 
 def _cli(args, env, timeout=1200):

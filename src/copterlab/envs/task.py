@@ -396,7 +396,7 @@ def _squash(v: float) -> float:
     return min(1.0, max(-1.0, v))
 
 
-@kernel
+@kernel(python=True)
 def observe_rows(X: np.ndarray, REF: np.ndarray, LA: np.ndarray, nr: int, ns: int,
                  wmax: np.ndarray, servo_mid: np.ndarray, servo_half: np.ndarray,
                  ground_alt: float, out: np.ndarray) -> None:
@@ -440,7 +440,7 @@ def observe_rows(X: np.ndarray, REF: np.ndarray, LA: np.ndarray, nr: int, ns: in
             o[k + a] = LA[i, a]
 
 
-@kernel
+@kernel(python=True)
 def reward_rows(X: np.ndarray, REF: np.ndarray, out: np.ndarray) -> None:
     """``out[i]``: the tracking reward of state ``X[i]`` against ``REF[i]`` (see
     :func:`reward`)."""

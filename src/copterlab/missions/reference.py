@@ -167,7 +167,7 @@ def _hold_start(Rp: np.ndarray, b: int, ref: np.ndarray) -> None:
     ref[REF_YAW] = Rp[b + SB_YAW0]
 
 
-@kernel
+@kernel(python=True)
 def segment_eval(t: float, Rp: np.ndarray, b: int, ref: np.ndarray) -> None:
     """Write the reference of the block starting at ``Rp[b]`` at time ``t`` (clamped
     to the block's interval; after its end the end point, with zero feed-forward)."""
@@ -252,7 +252,7 @@ def segment_eval(t: float, Rp: np.ndarray, b: int, ref: np.ndarray) -> None:
     ref[REF_PITCH] = 0.0
 
 
-@kernel
+@kernel(python=True)
 def reference_at(t: float, Rp: np.ndarray, ref: np.ndarray) -> None:
     """Write the reference vector at time ``t`` into ``ref``."""
     kind = int(Rp[RP_KIND])

@@ -187,7 +187,7 @@ def _nr(SP: np.ndarray) -> int:
     return n if n > 0 else 0
 
 
-@kernel
+@kernel(python=True)
 def sensors_init(SP: np.ndarray, ss: np.ndarray) -> None:
     """A fresh state ``ss`` for the suite ``SP``: every schedule at step 0, the per-run
     constants (turn-on biases, scale factors, misalignments, vibration phases) and the

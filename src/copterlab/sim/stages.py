@@ -172,7 +172,7 @@ def loop_options(kinds, W: np.ndarray) -> dict[str, bool | None]:
             "gusts": None if wind_is_steady(W) else True}
 
 
-@kernel
+@kernel(python=True)
 def init_bundle(B: np.ndarray, L: np.ndarray, x0: np.ndarray, u0: np.ndarray,
                 cs0: np.ndarray) -> None:
     """A fresh run's bundle: state ``x0``, held/pending/commanded inputs ``u0``,
@@ -232,7 +232,7 @@ def reference_stage(t: float, x: np.ndarray, u: np.ndarray, Pw: np.ndarray, Rp: 
 # reads), its estimator part [es | xc | eo | origin] (the estimator state, the x-shaped
 # array the controller reads, the estimator's log outputs, the local frame's origin in
 # the sensors' frame): :func:`sensing_parts`.
-@kernel
+@kernel(python=True)
 def sensing_parts(SP: np.ndarray, nx: int) -> tuple:
     """Offsets within the bundle's sensor part of ``y`` and ``xdot`` (``ss`` starts at 0),
     and within the estimator part of ``xc`` and ``eo`` (``es`` starts at 0; the origin
@@ -242,7 +242,7 @@ def sensing_parts(SP: np.ndarray, nx: int) -> tuple:
     return o_y, o_xdot, ES_SIZE, ES_SIZE + nx
 
 
-@kernel
+@kernel(python=True)
 def init_sensing(B: np.ndarray, L: np.ndarray, SP: np.ndarray, EP: np.ndarray,
                  P: np.ndarray, t0: float) -> None:
     """Start the sensors and the estimator of a fresh bundle (after :func:`init_bundle`):
@@ -535,7 +535,7 @@ def log_stage(j: int, x: np.ndarray, u: np.ndarray, ref: np.ndarray, flags: int,
 
 
 # --- the step loop -------------------------------------------------------------------------
-@kernel
+@kernel(python=True)
 def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np.ndarray,
               C: np.ndarray, Rp: np.ndarray, E: np.ndarray, W: np.ndarray, G: np.ndarray,
               k0: int, n_steps: int, log_every: int, work: np.ndarray, X: np.ndarray,

@@ -57,7 +57,7 @@ def pwm_at(buf: np.ndarray, channel: int) -> int:
     return _u16(buf, HEADER_BYTES + 2 * channel)
 
 
-@kernel
+@kernel(python=True)
 def decode_header(buf: np.ndarray, n: int, out: np.ndarray) -> int:
     """Validate the ``n`` bytes of ``buf`` (uint8) as an ArduPilot servo packet: returns
     the channel count (16 or 32) and writes frame_rate and frame_count into ``out``, or

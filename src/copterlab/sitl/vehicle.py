@@ -242,7 +242,7 @@ def _log(t: float, x: np.ndarray, u: np.ndarray, S: np.ndarray, LOG: np.ndarray)
     S[S_LOG_NEXT] = t + S[S_LOG_DT]
 
 
-@kernel
+@kernel(python=True)
 def sitl_frame(buf: np.ndarray, n: int, S: np.ndarray, x: np.ndarray, x0: np.ndarray,
                u: np.ndarray, P: np.ndarray, SP: np.ndarray, ss: np.ndarray, y: np.ndarray,
                work: np.ndarray, xdot: np.ndarray, M: np.ndarray, out: np.ndarray,
