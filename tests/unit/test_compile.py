@@ -139,11 +139,11 @@ from copterlab.jit import python_twins
 from copterlab.missions import load_mission, parse_wind_spec
 from copterlab.missions.wind import wind_step
 from copterlab.sim.flight import fly_mission
-from copterlab.sim.stages import run_steps
+from copterlab.sim.stages import metrics_stage, run_steps
 
 def counts():
     return {d.py_func.__name__: len(d.signatures)
-            for d in (run_steps, lqr_step, command_step, wind_step)}
+            for d in (run_steps, lqr_step, command_step, wind_step, metrics_stage)}
 
 af, hover = load_airframe("tricopter"), load_mission("hover")
 out = {"pid": (fly_mission(af, hover).passed, counts())}
@@ -158,7 +158,8 @@ print(json.dumps(out))
 def test_a_flight_compiles_only_its_controller_and_wind_model(tmp_path):
     """The loop is compiled with the controllers and the wind model its flight uses: a
     calm `pid` flight compiles no LQR, no command controller and no gust or turbulence
-    model; an LQR flight in turbulence then compiles a second loop, with those two. And
+    model, and a single run (no summary fold) no metrics stage; an LQR flight in
+    turbulence then compiles a second loop, with those two. And
     every kernel the flights call from Python is compiled with its CPython wrapper
     (``@kernel(python=True)``): none needed a twin. (In a fresh process and cache folder:
     what is compiled, not what an earlier test loaded.)"""
@@ -170,9 +171,9 @@ def test_a_flight_compiles_only_its_controller_and_wind_model(tmp_path):
     assert out.returncode == 0, out.stderr
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert got["pid"] == [True, {"run_steps": 1, "lqr_step": 0, "command_step": 0,
-                                 "wind_step": 0}]
+                                 "wind_step": 0, "metrics_stage": 0}]
     assert got["lqr"] == [True, {"run_steps": 2, "lqr_step": 1, "command_step": 0,
-                                 "wind_step": 1}]
+                                 "wind_step": 1, "metrics_stage": 0}]
     assert got["twins"] == []
 
 

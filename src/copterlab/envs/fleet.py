@@ -63,24 +63,27 @@ PARALLEL_MIN_VEHICLES = 256
 
 @njit(cache=True, parallel=True)
 def _fly_kernel(B, L, Q, P, Pw, C, Rp, E, W, G, k, n_steps, active, work, X, U, REF, FL, T,
-                SP=None, EP=None, XEL=None, YL=None, lqr=None, command=None, gusts=None):
+                SP=None, EP=None, XEL=None, YL=None, lqr=None, command=None, gusts=None,
+                metrics=None):
     """``n_steps`` physics steps of every active vehicle (rows of the ``[vehicle, slot]``
     arrays), from its own step counter ``k[i]``, in parallel; nothing is logged (the
     zero-row log arrays are shared and never written). With a board, each vehicle's
     sensor suite (rows of ``SP``) and the shared estimator ``EP``: the loop's sensor and
     estimator stages run and the inner loops read the estimate (without one numba
     prunes the branch, and the stages, from the compiled kernel). ``lqr``/``command``/
-    ``gusts``: run_steps' compile-time options (:func:`copterlab.sim.stages.loop_options`
-    of the fleet's controllers and winds)."""
+    ``gusts``/``metrics``: run_steps' compile-time options
+    (:func:`copterlab.sim.stages.loop_options` of the fleet's controllers, winds and loop
+    configuration)."""
     for i in prange(B.shape[0]):
         if active[i]:
             if SP is None:
                 run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
-                          work[i], X, U, REF, FL, T, lqr=lqr, command=command, gusts=gusts)
+                          work[i], X, U, REF, FL, T, lqr=lqr, command=command, gusts=gusts,
+                          metrics=metrics)
             else:
                 run_steps(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, k[i], n_steps, 1,
                           work[i], X, U, REF, FL, T, SP[i], EP, XEL, YL, lqr=lqr,
-                          command=command, gusts=gusts)
+                          command=command, gusts=gusts, metrics=metrics)
 
 
 class Fleet:
@@ -137,7 +140,7 @@ class Fleet:
         self._servo_mid, self._servo_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         # the loop's compile-time options, for whatever an episode draws (one compiled
         # version a task: not recompiled when a draw changes the wind)
-        self._loop_options = patched_loop_options(s.C, s.W, task.ov_tgt, task.ov_idx)
+        self._loop_options = patched_loop_options(s.C, s.W, s.Q, task.ov_tgt, task.ov_idx)
 
     # --- episodes ---------------------------------------------------------------------
     def reset_vehicle(self, i: int, rng: np.random.Generator) -> None:

@@ -169,13 +169,14 @@ def _col(a, i):
 @njit(cache=True)
 def _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov_tgt, ov_idx,
                  ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log, n_logged,
-                 SP, EP, lqr, command, gusts):
+                 SP, EP, lqr, command, gusts, metrics):
     """Vehicle ``i`` of the batch: its own copies of every array (nothing written is shared
     between threads), patched, set up by the same init kernels as a single run and flown
     by the same stages (:func:`copterlab.sim.stages.run_steps`); its final bundle is
     column ``i`` of ``B_all``. ``SP``/``EP`` ([slot, vehicle]; None: no sensors): the
     sensor suites (a column each: per-vehicle seeds) and estimators. ``lqr``/``command``/
-    ``gusts``: run_steps' compile-time options (:func:`copterlab.sim.stages.loop_options`)."""
+    ``gusts``/``metrics``: run_steps' compile-time options
+    (:func:`copterlab.sim.stages.loop_options`)."""
     Pi = _col(P, i)
     Ci = _col(C, i)
     Wi = _col(W, i)
@@ -209,10 +210,11 @@ def _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov
         no_yl = np.empty((0, Y_BASE_SIZE + int(SPi[SP_NR])))
         j = run_steps(B, L, Qi, Pi, Pw, Ci, Rpi, Ei, Wi, G, 0, n_steps, log_every, work, X,
                       no_u, REF, no_flags, T, SPi, EPi, no_xel, no_yl, lqr=lqr,
-                      command=command, gusts=gusts)
+                      command=command, gusts=gusts, metrics=metrics)
     else:
         j = run_steps(B, L, Qi, Pi, Pw, Ci, Rpi, Ei, Wi, G, 0, n_steps, log_every, work, X,
-                      no_u, REF, no_flags, T, lqr=lqr, command=command, gusts=gusts)
+                      no_u, REF, no_flags, T, lqr=lqr, command=command, gusts=gusts,
+                      metrics=metrics)
     s = L[L_SM]
     o_ev = L[L_EV]
     B[s + SM_TOUCHDOWN] = B[o_ev + EV_TOUCHDOWN]
@@ -228,13 +230,13 @@ def _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov
 @njit(cache=True, parallel=True)
 def batch_kernel(L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov_tgt, ov_idx,
                  ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log, n_logged,
-                 SP=None, EP=None, lqr=None, command=None, gusts=None):
+                 SP=None, EP=None, lqr=None, command=None, gusts=None, metrics=None):
     """Every vehicle of the batch, in parallel over the cores (``lqr``/``command``/
-    ``gusts``: :func:`plan_loop_options`)."""
+    ``gusts``/``metrics``: :func:`plan_loop_options`)."""
     for i in prange(B_all.shape[1]):
         _fly_vehicle(i, L, Q, x0, u0, cs0, P, C, Rp, E, W, G, n_steps, log_every, ov_tgt,
                      ov_idx, ov_op, ov_col, ov_val, fix_inertia, B_all, X_log, T_log, REF_log,
-                     n_logged, SP, EP, lqr, command, gusts)
+                     n_logged, SP, EP, lqr, command, gusts, metrics)
 
 
 # ---------------------------------------------------------------------------
@@ -701,11 +703,11 @@ def simulate_batch(airframe: Airframe, mission, *, n: int,
                                for k, v in (overrides or {}).items()})
 
 
-def patched_loop_options(C: np.ndarray, W: np.ndarray, ov_tgt: np.ndarray,
+def patched_loop_options(C: np.ndarray, W: np.ndarray, Q: np.ndarray, ov_tgt: np.ndarray,
                          ov_idx: np.ndarray) -> dict[str, bool | None]:
     """The compile-time loop options (:func:`copterlab.sim.stages.loop_options`) of
-    vehicles flying the packed controllers ``C`` in the winds ``W`` (one vehicle's, or
-    ``[slot, vehicle]``) after the overrides ``ov_tgt``/``ov_idx``
+    vehicles flying the packed controllers ``C`` in the winds ``W``, configured by ``Q``
+    (each one vehicle's, or ``[slot, vehicle]``) after the overrides ``ov_tgt``/``ov_idx``
     (:func:`patch_vehicle`'s): steady wind only when every wind is steady and no override
     sets a gust's duration or a turbulence intensity; every controller kind when an
     override sets the kind (no override name does)."""
@@ -715,12 +717,12 @@ def patched_loop_options(C: np.ndarray, W: np.ndarray, ov_tgt: np.ndarray,
     if np.any((ov_tgt == TGT_W) & np.isin(ov_idx, (W_GUST_DUR, W_SIGMA_H, W_SIGMA_V))):
         W = np.array(W, dtype=float)
         W[W_SIGMA_H] = 1.0  # not steady: the loop keeps its gust and turbulence code
-    return loop_options(sorted(kinds), W)
+    return loop_options(sorted(kinds), W, Q)
 
 
 def plan_loop_options(plan: BatchPlan) -> dict[str, bool | None]:
     """The batch's compile-time loop options (:func:`patched_loop_options`)."""
-    return patched_loop_options(plan.C, plan.W, plan.ov_tgt, plan.ov_idx)
+    return patched_loop_options(plan.C, plan.W, plan.Q, plan.ov_tgt, plan.ov_idx)
 
 
 def run_plan(plan: BatchPlan, *, threads: int | None = None,

@@ -182,7 +182,7 @@ def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every, SP=None, EP=N
     FLAGS = np.zeros(n_log, dtype=np.int64)
     Pw = P.copy()  # the wind is written into the packed parameters each step
     work = np.empty((5, nx))
-    opts = loop_options((C[0],), W)
+    opts = loop_options((C[0],), W, Q)
     if SP is None:
         j = run_steps(B, L, Q, P, Pw, C, Rp, E, W, G, k0, n_steps, log_every, work, X, U,
                       REF, FLAGS, T, **opts)

@@ -21,7 +21,8 @@ One physics step runs these stage kernels in this fixed order (docs/architecture
    full model;
 8. **events and guards** — non-finite state, touchdown, and the runtime guards
    (fly-away, flip, crash, rotor over-speed), checked after every step;
-9. **metrics** — the per-run summary (``Q_SUMMARY``: batches);
+9. **metrics** — the per-run summary (``Q_SUMMARY``: batches; a loop without it, a
+   single run's, is compiled without this stage);
 10. **log** — every ``log_every`` steps and at the end.
 
 Everything a vehicle's loop updates lives in its bundle (:mod:`copterlab.sim.layout`);
@@ -160,16 +161,19 @@ from copterlab.sim.layout import (
 # (copterlab/jit.py).
 
 
-def loop_options(kinds, W: np.ndarray) -> dict[str, bool | None]:
-    """:func:`run_steps`' compile-time options ``lqr``, ``command`` and ``gusts`` for a
-    loop flying controllers of these ``kinds`` (each vehicle's ``C[0]``) in the packed
-    wind ``W`` (one vehicle's or ``[slot, vehicle]``): True compiles that part into the
-    loop, None leaves it out (:func:`copterlab.control.step.controller_options`,
-    :func:`copterlab.missions.wind.wind_is_steady`). Every caller passes all three, so
-    that one set of options is one compiled version whoever calls."""
+def loop_options(kinds, W: np.ndarray, Q: np.ndarray) -> dict[str, bool | None]:
+    """:func:`run_steps`' compile-time options ``lqr``, ``command``, ``gusts`` and
+    ``metrics`` for a loop flying controllers of these ``kinds`` (each vehicle's
+    ``C[0]``) in the packed wind ``W``, configured by ``Q`` (each one vehicle's or
+    ``[slot, vehicle]``): True compiles that part into the loop, None leaves it out
+    (:func:`copterlab.control.step.controller_options`,
+    :func:`copterlab.missions.wind.wind_is_steady`; the metrics stage where ``Q`` folds
+    the summary, ``Q_SUMMARY``: batches). Every caller passes all four, so that one set
+    of options is one compiled version whoever calls."""
     lqr, command = controller_options(kinds)
     return {"lqr": lqr, "command": command,
-            "gusts": None if wind_is_steady(W) else True}
+            "gusts": None if wind_is_steady(W) else True,
+            "metrics": True if np.any(np.asarray(Q)[Q_SUMMARY] > 0.0) else None}
 
 
 @kernel(python=True)
@@ -541,7 +545,7 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
               k0: int, n_steps: int, log_every: int, work: np.ndarray, X: np.ndarray,
               U: np.ndarray, REF: np.ndarray, FLAGS: np.ndarray, T: np.ndarray,
               SP=None, EP=None, XEL=None, YL=None, lqr=None, command=None,
-              gusts=None) -> int:
+              gusts=None, metrics=None) -> int:
     """Fly physics steps ``k0 … k0 + n_steps − 1`` (t = k·dt) of the vehicle whose bundle
     is ``B`` (layout ``L``), the stages in the module's order; the bundle carries
     everything from one call to the next, so a run flown in chunks equals one flown
@@ -560,10 +564,11 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
     measurements of every step. Without them (None, the default) both stages are left
     out of the compiled loop and the controller reads the true state.
 
-    ``lqr``, ``command`` and ``gusts`` (True or None, :func:`loop_options`) choose at
-    compile time whether the loop contains the LQR, the command controller, and the
-    gust and turbulence model: None leaves each out (a vehicle flying a controller left
-    out commands NaN).
+    ``lqr``, ``command``, ``gusts`` and ``metrics`` (True or None,
+    :func:`loop_options`) choose at compile time whether the loop contains the LQR, the
+    command controller, the gust and turbulence model and the metrics stage: None
+    leaves each out (a vehicle flying a controller left out commands NaN; without the
+    metrics stage the summary is not folded, whatever ``Q_SUMMARY`` says).
     """
     nx = L[L_SIZE_OFFSET + L_X]
     nu = L[L_SIZE_OFFSET + L_U]
@@ -583,7 +588,9 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
     dt = Q[Q_DT]
     ctrl_every = int(Q[Q_CTRL_EVERY])
     delay = int(Q[Q_DELAY])
-    summary = Q[Q_SUMMARY] > 0.0
+    summary = False
+    if metrics is not None:
+        summary = Q[Q_SUMMARY] > 0.0
     nr = int(P[P_N_ROTORS])
     n_log = T.shape[0]
     flags = int(B[L[L_FLAGS]])
@@ -627,7 +634,7 @@ def run_steps(B: np.ndarray, L: np.ndarray, Q: np.ndarray, P: np.ndarray, Pw: np
         t_end = t + dt
         if not is_finite(x):
             status = STATUS_NONFINITE
-        elif summary:
+        elif metrics is not None and summary:
             touchdown_stage(t_end, x, Pw, E, ev)
             metrics_stage(S, x, ref, P, G, t_end, flags)
             # the summary has just tested the guards' conditions (the same comparisons):
