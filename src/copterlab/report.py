@@ -239,18 +239,6 @@ def path_indices(t: np.ndarray, coords: Sequence[np.ndarray], max_points: int) -
     return np.unique(np.concatenate(keep))
 
 
-def preload() -> None:
-    """Import what the report's plotly figures need and load plotly's default template
-    (~0.1 s), so that a caller can do it ahead, in a background thread
-    (:func:`copterlab.tasks.flights.preload_figures`)."""
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
-
-    make_subplots(rows=2, cols=1, shared_xaxes=True)  # its validators import lazily
-    go.Scatter(x=[0.0], y=[0.0])
-    _template()
-
-
 def _template():
     """plotly's default look, layout only (its per-trace-type defaults are 4 kB of
     colour scales this page does not use)."""

@@ -46,21 +46,19 @@ def rebuild_run(run_dir: Path, *, folder: Path | None = None) -> tuple[list[Path
 
 
 def preload_figures() -> threading.Thread:
-    """Import the figure and report modules (:func:`copterlab.plots.preload`,
-    :func:`copterlab.report.preload`: ~0.55 s) in a background thread, started before a
-    flight whose figures will be drawn; join it before drawing. A cold cache's compile
-    spends about half its time in LLVM, which releases the GIL (llvmlite's calls through
-    ctypes), so on a machine with a second core the imports are done by the time the
-    figures are drawn; on a warm cache they overlap the trim and the log writing. An
-    import error is left for the drawing to raise, where it would have without the
-    preload."""
+    """Import the figure modules (:func:`copterlab.plots.preload`, ~0.45 s) in a
+    background thread, started before a flight whose figures will be drawn; join it
+    before drawing. A cold cache's compile spends about half its time in LLVM, which
+    releases the GIL (llvmlite's calls through ctypes), so on a machine with a second
+    core the imports are done by the time the figures are drawn; on a warm cache they
+    overlap the trim and the log writing. An import error is left for the drawing to
+    raise, where it would have without the preload."""
 
     def run() -> None:
         try:
-            from copterlab import plots, report
+            from copterlab.plots import preload
 
-            plots.preload()
-            report.preload()
+            preload()
         except Exception:  # noqa: BLE001 (the drawing imports again and reports it)
             pass
 
