@@ -25,15 +25,6 @@ def _pyplot():
     return plt
 
 
-def preload() -> None:
-    """Import what drawing a run's figures needs (matplotlib with pyplot and its 3-D axes,
-    Pillow: ~0.45 s), so that a caller can do it ahead, in a background thread
-    (:func:`copterlab.tasks.flights.fly` does while the flight compiles and flies)."""
-    _pyplot()
-    import mpl_toolkits.mplot3d  # noqa: F401  (the trajectory's projection="3d")
-    from PIL import Image  # noqa: F401
-
-
 def plot_step(step, path: str | Path) -> Path:
     """Nonlinear closed-loop step beside its linear prediction; saved as PNG."""
     import math

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import json
-import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -43,28 +42,6 @@ def rebuild_run(run_dir: Path, *, folder: Path | None = None) -> tuple[list[Path
     where = run_dir if folder is None else folder
     figs = plot_run(where)
     return figs, write_report(where, figures=figs, final_dir=run_dir)
-
-
-def preload_figures() -> threading.Thread:
-    """Import the figure modules (:func:`copterlab.plots.preload`, ~0.45 s) in a
-    background thread, started before a flight whose figures will be drawn; join it
-    before drawing. A cold cache's compile spends about half its time in LLVM, which
-    releases the GIL (llvmlite's calls through ctypes), so on a machine with a second
-    core the imports are done by the time the figures are drawn; on a warm cache they
-    overlap the trim and the log writing. An import error is left for the drawing to
-    raise, where it would have without the preload."""
-
-    def run() -> None:
-        try:
-            from copterlab.plots import preload
-
-            preload()
-        except Exception:  # noqa: BLE001 (the drawing imports again and reports it)
-            pass
-
-    t = threading.Thread(target=run, name="copterlab-preload-figures", daemon=True)
-    t.start()
-    return t
 
 
 def compiling_label(what: str = "fly") -> str:
@@ -154,7 +131,7 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
     import time as _time
 
     from copterlab.airframe import load_airframe
-    from copterlab.io import check_writable_parent, prepare_out
+    from copterlab.io import check_writable_parent, prepare_out, save_result, stage
     from copterlab.missions import load_mission, parse_wind_spec
     from copterlab.sim.sensing import check_mission_sensors, resolve_sensing
     from copterlab.tasks.design import check_controller
@@ -203,20 +180,6 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
         f"{m.name}-{a.name}-{_time.strftime('%Y%m%d-%H%M%S')}")
     prepare_out(run_dir, force)
     check_writable_parent(run_dir)
-
-    preloading = preload_figures() if plots else None
-    try:
-        return _fly_and_write(a, m, ctrl_kind, w, gains, design, sensing, sensor_seed,
-                              log_sensors, plots, run_dir, progress, preloading)
-    finally:
-        if preloading is not None:
-            preloading.join()  # an error before the drawing: not left importing at exit
-
-
-def _fly_and_write(a, m, ctrl_kind, w, gains, design, sensing, sensor_seed, log_sensors,
-                   plots, run_dir, progress, preloading):
-    """:func:`fly` once its arguments are checked: the flight, then its run folder."""
-    from copterlab.io import save_result, stage
     from copterlab.sim.flight import fly_mission
 
     with compile_aware_progress(progress, f"flying {m.name} on {a.name}") as step:
@@ -241,8 +204,6 @@ def _fly_and_write(a, m, ctrl_kind, w, gains, design, sensing, sensor_seed, log_
         run_ulog(flight.result.columns(), a, summary=json.loads(dumps_json(summary)),
                  gains=gains).write(folder / "log.ulg")
         if plots:
-            if preloading is not None:
-                preloading.join()
             rebuild_run(run_dir, folder=folder)
 
     stage(write, run_dir)
