@@ -80,7 +80,7 @@ def loop_ctrl(n, x, ref, C, cs, v_bus, u):
 def loop_wind(n, dt, W, ws, out):
     s = 0.0
     for k in range(n):
-        wind_step(k * dt, dt, k, W, ws, 0.1, 1.0, out)
+        wind_step(k * dt, dt, k, W, ws, 0.1, 0.0, 0.0, 1.0, out)
         s += out[0]
     return s
 
