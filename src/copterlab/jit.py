@@ -78,8 +78,10 @@ def kernel(fn: Callable | None = None, *, inline: bool = False,
 
     def make(f: Callable) -> Callable:
         d = njit(**opts)(f)
-        if not python and isinstance(d, CPUDispatcher):  # not under NUMBA_DISABLE_JIT
-            d.__class__ = KernelDispatcher
+        if isinstance(d, CPUDispatcher):  # not under NUMBA_DISABLE_JIT
+            d._cache = _KernelCache(f)
+            if not python:
+                d.__class__ = KernelDispatcher
         return _one_signature(d)
 
     return make if fn is None else make(fn)
@@ -101,7 +103,8 @@ class KernelDispatcher(CPUDispatcher):
         if twin is None:
             opts = {k: v for k, v in self.targetoptions.items() if k != "no_cpython_wrapper"}
             twin = njit(**opts)(self.py_func)
-            twin._cache = _TwinCache(self.py_func)
+            if isinstance(twin, CPUDispatcher):
+                twin._cache = _TwinCache(self.py_func)
             self._python_twin = twin
             _TWINS.append(f"{self.py_func.__module__}.{self.py_func.__qualname__}")
         return twin(*args, **kws)
@@ -116,7 +119,25 @@ def python_twins() -> list[str]:
     return list(_TWINS)
 
 
-class _TwinCache(FunctionCache):
+class _KernelCache(FunctionCache):
+    """numba's cache of a kernel, looking in its index before loading: numba refreshes
+    the compiler's registries before every look-up (a few ms each, and a cold flight
+    looks up each of its ~80 kernels once before compiling it), which only a load
+    needs. (Private numba API, as :func:`cached_overloads`; on any surprise it does
+    what numba does.)"""
+
+    def load_overload(self, sig, target_context):
+        """numba's ``load_overload``, skipped when the index has no entry for ``sig``."""
+        try:
+            key = self._index_key(sig, target_context.codegen())
+            if self._enabled and key not in self._cache_file._load_index():
+                return None
+        except Exception:  # noqa: BLE001 (numba's own path below reports real errors)
+            pass
+        return super().load_overload(sig, target_context)
+
+
+class _TwinCache(_KernelCache):
     """A twin's cache: the kernel's own cache files, its index keys tagged, so that the
     twin (with the CPython wrapper) and the kernel (without) never load each other's
     code (numba's key holds the signature, the machine and the bytecode, not the
