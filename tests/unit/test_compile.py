@@ -220,16 +220,25 @@ def test_the_predicted_loop_signature_is_the_one_a_flight_calls():
     (copterlab.sim.prewarm): after a real flight, compiling that signature adds no second
     version of run_steps (a wrong prediction would compile the loop twice)."""
     from copterlab.airframe import load_airframe
-    from copterlab.missions import load_mission
+    from copterlab.control.registry import CONTROLLERS, build_controller
+    from copterlab.missions import load_mission, parse_wind_spec
+    from copterlab.missions.wind import pack_wind
     from copterlab.sim.flight import fly_mission
-    from copterlab.sim.prewarm import loop_signature
+    from copterlab.sim.prewarm import controller_code, loop_signature
     from copterlab.sim.stages import run_steps
 
-    assert fly_mission(load_airframe("tricopter"), load_mission("hover")).passed
-    before = list(run_steps.signatures)
-    run_steps.compile(loop_signature(sensing=False))
-    assert list(run_steps.signatures) == before
-    assert loop_signature(sensing=True) is None  # with a board: not predicted
+    af = load_airframe("tricopter")
+    for controller, wind in (("pid", None), ("lqr", "light+seed:2")):
+        spec = None if wind is None else parse_wind_spec(wind)
+        assert fly_mission(af, load_mission("hover"), controller=controller,
+                           wind=spec).exit_status == "completed"
+        before = list(run_steps.signatures)
+        run_steps.compile(loop_signature(sensing=False, controller=controller,
+                                         W=pack_wind(spec)))
+        assert list(run_steps.signatures) == before, controller
+    assert loop_signature(sensing=True, controller="pid", W=pack_wind(None)) is None
+    for name in CONTROLLERS:  # every registered controller's packed kind is known
+        assert controller_code(name) == build_controller(af, name).params[0], name
 
 
 @jit_on

@@ -327,7 +327,8 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     t_wall = time.perf_counter()
     with watch_compiles() as watch:
         if compile_first:
-            compile_loop_first(airframe, sensing=sensing is not None)
+            compile_loop_first(airframe, sensing=sensing is not None, controller=controller,
+                               W=pack_wind(mission.wind if wind is None else wind))
         run = mission_run(airframe, mission, controller=controller, wind=wind, gains=gains,
                           design_airframe=design_airframe, dt=dt, limits=limits,
                           sensing=sensing, sensor_seed=sensor_seed)

@@ -37,20 +37,38 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def loop_signature(*, sensing: bool) -> tuple | None:
+def controller_code(name: str) -> float | None:
+    """The packed kind (``C[0]``) a registered controller ``name`` flies as; None for a
+    name not listed here (then nothing is precompiled)."""
+    from copterlab.control.cascade import CTRL_CASCADE, CTRL_LQR
+
+    return {"pid": float(CTRL_CASCADE), "lqr": float(CTRL_LQR)}.get(name)
+
+
+def loop_signature(*, sensing: bool, controller: str, W: np.ndarray) -> tuple | None:
     """The numba argument types of the single-vehicle ``run_steps`` call
-    (:func:`copterlab.sim.closed_loop._run_chunk`) without a flight board; None with one
-    (not precompiled)."""
-    if sensing:
+    (:func:`copterlab.sim.closed_loop._run_chunk`) flying ``controller`` in the packed
+    wind ``W`` without a flight board, its compile-time options from
+    :func:`copterlab.sim.stages.loop_options`; None with a board or an unknown
+    controller (not precompiled)."""
+    code = controller_code(controller)
+    if sensing or code is None:
         return None
     from numba.core import types
 
+    from copterlab.integrate import DEFAULT_DT
+    from copterlab.sim.layout import loop_config
+    from copterlab.sim.stages import loop_options
+
+    opts = loop_options((code,), W, loop_config(DEFAULT_DT, 1, 0))
     f1 = types.float64[::1]
     f2 = types.float64[:, ::1]
     i1 = types.int64[::1]
     i = types.int64
     return ((f1, i1) + (f1,) * 8 + (i, i, i) + (f2, f2, f2, f2, i1, f1)
-            + (types.Omitted(None),) * 4)
+            + (types.Omitted(None),) * 4
+            + tuple(types.boolean if opts[k] else types.none
+                    for k in ("lqr", "command", "gusts", "metrics")))
 
 
 def _spawn_helper(airframe: Airframe) -> subprocess.Popen | None:
@@ -78,12 +96,14 @@ def _spawn_helper(airframe: Airframe) -> subprocess.Popen | None:
     return proc
 
 
-def compile_loop_first(airframe: Airframe, *, sensing: bool) -> None:
-    """Compile (or load) the closed loop for a flight of ``airframe`` before its trim,
-    with a helper process compiling the derivative meanwhile (module doc). Does nothing
-    with a flight board (its loop signature is not predicted), on one core, or when
-    ``COPTERLAB_NO_PREWARM`` is set."""
-    sig = loop_signature(sensing=sensing)
+def compile_loop_first(airframe: Airframe, *, sensing: bool, controller: str,
+                       W: np.ndarray) -> None:
+    """Compile (or load) the closed loop for a flight of ``airframe`` flying
+    ``controller`` in the packed wind ``W`` before its trim, with a helper process
+    compiling the derivative meanwhile (module doc). Does nothing with a flight board
+    (its loop signature is not predicted), on one core, or when ``COPTERLAB_NO_PREWARM``
+    is set."""
+    sig = loop_signature(sensing=sensing, controller=controller, W=W)
     if sig is None or _cores() < 2 or os.environ.get("COPTERLAB_NO_PREWARM"):
         return
     from numba.core import event
