@@ -101,7 +101,9 @@ class KernelDispatcher(CPUDispatcher):
         """Call the twin compiled with the CPython wrapper (made at the first call)."""
         twin = self._python_twin
         if twin is None:
-            opts = {k: v for k, v in self.targetoptions.items() if k != "no_cpython_wrapper"}
+            # njit sets nopython itself (and warns when it is passed again)
+            opts = {k: v for k, v in self.targetoptions.items()
+                    if k not in ("no_cpython_wrapper", "nopython")}
             twin = njit(**opts)(self.py_func)
             if isinstance(twin, CPUDispatcher):
                 twin._cache = _TwinCache(self.py_func)

@@ -33,18 +33,25 @@ print([[str(t) for t in sig] for sig in _slot.signatures])
 """
 
 
+def _run_fresh(tmp_path, name: str, text: str, timeout: float):
+    """Run the script ``text`` in a new process with an empty numba cache folder; it must
+    exit 0."""
+    script = tmp_path / name
+    script.write_text(text)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         env=env, timeout=timeout)
+    assert out.returncode == 0, out.stderr
+    return out
+
+
 @jit_on
 def test_a_kernel_called_with_constants_compiles_once(tmp_path):
     """numba would type the constants as literals and compile `_slot` once per constant;
     the kernel decorator makes every call site share the int64 version. (In a fresh
     process and cache folder: a cached `_sum_slots` would load without compiling `_slot`
     at all.)"""
-    script = tmp_path / "constants.py"
-    script.write_text(_CONSTANTS_SCRIPT)
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                         env=env, timeout=600)
-    assert out.returncode == 0, out.stderr
+    out = _run_fresh(tmp_path, "constants.py", _CONSTANTS_SCRIPT, 600)
     assert json.loads(out.stdout.strip().replace("'", '"')) == [
         ["array(float64, 1d, C)", "int64"]]
 
@@ -163,12 +170,7 @@ def test_a_flight_compiles_only_its_controller_and_wind_model(tmp_path):
     every kernel the flights call from Python is compiled with its CPython wrapper
     (``@kernel(python=True)``): none needed a twin. (In a fresh process and cache folder:
     what is compiled, not what an earlier test loaded.)"""
-    script = tmp_path / "pruning.py"
-    script.write_text(_PRUNING_SCRIPT)
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                         env=env, timeout=1200)
-    assert out.returncode == 0, out.stderr
+    out = _run_fresh(tmp_path, "pruning.py", _PRUNING_SCRIPT, 1200)
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert got["pid"] == [True, {"run_steps": 1, "lqr_step": 0, "command_step": 0,
                                  "wind_step": 0, "metrics_stage": 0}]
