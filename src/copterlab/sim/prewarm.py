@@ -110,6 +110,8 @@ def compile_loop_first(airframe: Airframe, *, sensing: bool, controller: str,
 
     from copterlab.sim.stages import run_steps
 
+    if not hasattr(run_steps, "compile"):  # NUMBA_DISABLE_JIT: nothing is compiled
+        return
     started: list = []
 
     class _OnCompile(event.Listener):
