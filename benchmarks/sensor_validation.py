@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "validation"))
 
 from copterlab.estimation import pack_estimator  # noqa: E402
 from copterlab.estimation.layout import (  # noqa: E402
@@ -85,7 +86,6 @@ def allan() -> None:
 def nees(sets: int, runs: int, duration: float, profile: str | None) -> None:
     """With ``profile`` (e.g. pixhawk): its full error model and the EKF's default
     tuning, from the true start state."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "validation"))
     from test_estimation import MODELLED, SIGMA0, _perturbed
 
     p = profile_from_dict(MODELLED) if profile is None else load_profile(profile)
@@ -147,7 +147,6 @@ def reference(sets: int, runs: int, duration: float, seed: int = 7) -> None:
     ``nees`` set-up: GPS position and velocity at 5 Hz, barometer at 50 Hz, the filter
     at 100 Hz), with the errors drawn from that model, so eᵀP⁻¹e is χ²(15) at every epoch
     and only the time correlation of the slow states is left."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "validation"))
     from scipy.spatial.transform import Rotation
     from test_estimation import MODELLED, SIGMA0
 
@@ -228,7 +227,6 @@ _ERR_NAMES = [f"{s}{c}" for s in ("p", "v", "θ", "bg", "ba") for c in "xyz"]
 
 def _directions_of_run(args: tuple[int, float, tuple[float, ...]]) -> list[tuple]:
     seed, duration, epochs = args
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "validation"))
     from test_estimation import MODELLED, SIGMA0, _perturbed
 
     p = profile_from_dict(MODELLED)
@@ -292,7 +290,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("what", choices=("allan", "nees", "pixhawk", "reference", "directions"))
     ap.add_argument("--sets", type=int, default=3)
-    ap.add_argument("--runs", type=int, default=50)
+    ap.add_argument("--runs", type=int, default=None,
+                    help="runs a set (nees, reference: 50); directions: runs in all (1000)")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--duration", type=float, default=None)
     ap.add_argument("--profile", default=None, help="nees: a profile's full errors")
@@ -300,11 +299,11 @@ def main() -> None:
     if a.what == "allan":
         allan()
     elif a.what == "nees":
-        nees(a.sets, a.runs, a.duration or 30.0, a.profile)
+        nees(a.sets, a.runs or 50, a.duration or 30.0, a.profile)
     elif a.what == "directions":
-        directions(a.runs if a.runs != 50 else 1000, a.duration or 30.0)
+        directions(a.runs or 1000, a.duration or 30.0)
     elif a.what == "reference":
-        reference(a.sets, a.runs, a.duration or 30.0)
+        reference(a.sets, a.runs or 50, a.duration or 30.0)
     else:
         pixhawk(a.seeds, a.duration or 60.0)
 

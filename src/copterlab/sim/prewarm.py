@@ -78,7 +78,7 @@ def _spawn_helper(airframe: Airframe) -> subprocess.Popen | None:
     try:
         proc = subprocess.Popen([sys.executable, "-m", "copterlab.sim.prewarm", path],
                                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, env=dict(os.environ))
+                                stderr=subprocess.DEVNULL)
     except OSError:
         Path(path).unlink(missing_ok=True)
         return None
