@@ -24,10 +24,17 @@ from copterlab.trim import hover_trim
 from copterlab.units import RHO_SEA_LEVEL as RHO
 
 # N c(0.75R) / (π R): APC 10x4.7SF, c/R = 0.197 at 0.75 R, 2 blades (UIUC
-# apcsf_10x4.7_geom); the presets' other props have no published planform
-GEOMETRIC_SIGMA = {"quad-x-f450": 2 * 0.197 / math.pi, "quad-plus-f450": 2 * 0.197 / math.pi}
-# measured dC_T/dJ near J = 0.1-0.25 (UIUC apcsf_10x4.7_kt0836_4014, _kt0837_5018)
-MEASURED_DCT_DJ = {"quad-x-f450": (-0.17, -0.11), "quad-plus-f450": (-0.17, -0.11)}
+# apcsf_10x4.7_geom); the tricopters' 8x4.5 carries the APC SF 8-inch family's numbers,
+# taken here with the same SF planform (an assumption: its geometry is not published);
+# the 17-inch rotor of tricopter-yang2014 is assumed throughout
+_SF = 2 * 0.197 / math.pi
+_TRIS = ("tricopter", "tricopter-as-published", "tricopter-mtu")
+GEOMETRIC_SIGMA = {"quad-x-f450": _SF, "quad-plus-f450": _SF} | dict.fromkeys(_TRIS, _SF)
+# measured dC_T/dJ: the quads near J = 0.1-0.25 (UIUC apcsf_10x4.7_kt0836_4014,
+# _kt0837_5018); the tricopters' measured neighbours at J = 0.17-0.26
+# (apcsf_8x3.8_2778rd_4007 -0.138, apcsf_8x6_2784rd_4010 -0.112)
+MEASURED_DCT_DJ = ({"quad-x-f450": (-0.17, -0.11), "quad-plus-f450": (-0.17, -0.11)}
+                   | dict.fromkeys(_TRIS, (-0.138, -0.112)))
 
 
 def heave_per_rotor(af, i: int = 0) -> tuple[float, float, float]:

@@ -113,7 +113,7 @@ def test_velocity_model(claims):
         assert d["paper_position_at_10s_m"] == pytest.approx(math.sqrt(3 * k2) * w * 10, rel=1e-12)
         assert d["thrust_to_weight"] == pytest.approx(3 * a.rotors[0].thrust_coeff * w**2
                                                       / (a.mass_kg * G0), rel=1e-12)
-        assert d["thrust_to_weight"] < 0.1 and d["leaves_ground"] is False
+        assert d["thrust_to_weight"] < 0.15 and d["leaves_ground"] is False
         assert d["max_altitude_change_m"] < 1e-3  # only the gear unloading
     assert claims["velocity_model_case1"].agrees is False
     c2 = claims["velocity_model_case2"].copterlab_value

@@ -92,7 +92,10 @@ def test_preset_can_hover_with_margin(name):
     a = load_airframe(name)
     weight = a.mass_kg * G0
     t_max = sum(r.thrust_coeff * r.speed_max_rad_s**2 for r in a.rotors)
-    assert t_max / weight > 1.8
+    # the as-published tricopter's 30 A ESCs cap its 2300 KV motors at 1060 rad/s on
+    # the measured APC SF 8-inch constants (issue 29): thrust/weight 1.55, below the
+    # budget's 2 (its failed check, docs/presets.md), yet it hovers with margin
+    assert t_max / weight > (1.5 if name == "tricopter-as-published" else 1.8)
     hover = math.sqrt(weight / (a.n_rotors * a.rotors[0].thrust_coeff))
     assert all(r.speed_min_rad_s < hover < r.speed_max_rad_s for r in a.rotors)
 

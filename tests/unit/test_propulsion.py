@@ -147,7 +147,7 @@ def test_steady_throttle_holds_the_speed(tri_P):
     kt, rm, i0 = P[P_KT], P[P_RM], P[P_I0]
     _, b, J = _rotor(P, 0)
     v = 15.5
-    for om in (300.0, 918.0, 1300.0):
+    for om in (300.0, 850.0, 1150.0):  # idle, hover, near full throttle on 15.5 V
         thr, i_m = steady_throttle(om, v, kt, rm, i0, b)
         assert 0.0 < thr < 1.0
         i_esc = motor_current(thr, v, om, kt, rm, 1e6)
@@ -213,7 +213,7 @@ BUS_CASES = {
     "one ESC at its limit": ([1.0, 0.5, 0.5], [300.0, 900.0, 900.0]),
     "all at the limit": ([1.0, 1.0, 1.0], [300.0, 300.0, 300.0]),
     # motor 1 would exceed the limit at the open-circuit voltage, not at the loaded one
-    "two at the limit, one only unloaded": ([0.66, 1.0, 1.0], [560.0, 560.0, 560.0]),
+    "two at the limit, one only unloaded": ([0.75, 1.0, 1.0], [560.0, 560.0, 560.0]),
     "one braking": ([0.2, 0.5, 0.5], [900.0, 900.0, 900.0]),
     "all braking": ([0.3, 0.3, 0.3], [1400.0, 1400.0, 1400.0]),
     "braking at -limit and one at +limit": ([0.05, 0.5, 0.9], [1400.0, 900.0, 200.0]),
@@ -381,14 +381,16 @@ def test_simple_estimate_of_003_on_the_f450():
     assert b.simple_flight_time_min == pytest.approx(60.0 * 6.0 / (4 * 21.0), rel=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 29: with the APC 10x4.7SF's measured C_P 0.0484 (was the representative 0.045) "
-    "the motor draws 21.7 A at full throttle, above its printed 21 A: the budget's "
-    "motor_current_rating check fails; not loosened"))
-def test_f450_budget_passes_its_checks():
+def test_f450_overloads_its_motor_at_full_throttle():
+    """003's F450 on the APC 10x4.7SF's measured C_P 0.0484 (issue 29; was the
+    representative 0.045): at full throttle on a full pack the motor draws ~21.7 A,
+    above its printed 21 A. The budget reports that one failed check and passes the
+    rest; the preset keeps 003's printed parts (docs/presets.md)."""
     b = compute_budget(load_airframe("quad-x-f450"))
-    assert b.passed
-    assert all(c.passed for c in b.checks if c.severity == "error")
+    failed = [c.name for c in b.checks if c.severity == "error" and not c.passed]
+    assert failed == ["motor_current_rating"]
+    assert not b.passed and b.can_hover
+    assert 21.0 < b.motor_peak_current_a < 22.5
 
 
 def test_tricopter_flight_time_is_far_below_the_papers_30_min(tri):
@@ -398,12 +400,15 @@ def test_tricopter_flight_time_is_far_below_the_papers_30_min(tri):
         [c for c in b.checks if not c.passed]
     assert 5.0 < b.flight_time_min < 15.0
     # 001 claims 30 min for its 1.5 kg tricopter. Physics: the pack holds ~46 Wh, 80 % of
-    # it usable (20 % reserve), and hovering 1.5 kg on three 8 inch props takes ~274 W
-    # (ideal induced power at figure of merit ~0.5 plus motor copper and iron losses):
-    # 46 Wh x 0.8 / 274 W = 0.135 h = 8 min. 30 min would need a mean power under 75 W.
+    # it usable (20 % reserve), and hovering 1.5 kg on three 8 inch props takes ~316 W:
+    # ideal induced power 3 x 38.5 W = 116 W, over the props' figure of merit 0.59 (the
+    # measured APC SF 8-inch neighbours', issue 29) is 196 W at the shafts, over a motor
+    # and ESC efficiency of ~0.62: 46 Wh x 0.8 / 316 W = 0.117 h = 7 min. 30 min would
+    # need a mean power under 75 W.
     assert b.flight_time_min < 0.5 * 30.0
     assert b.battery_energy_wh == pytest.approx(46.3, abs=0.1)
-    assert 250.0 < b.hover_power_w < 300.0
+    ideal_w = 3 * (b.mass_kg * 9.80665 / 3) ** 1.5 / math.sqrt(2 * 1.225 * math.pi * 0.1016**2)
+    assert ideal_w / 0.59 / 0.75 < b.hover_power_w < ideal_w / 0.59 / 0.5
     usable_wh = b.battery_energy_wh * (1.0 - b.reserve_fraction)
     assert b.flight_time_min == pytest.approx(60.0 * usable_wh / b.hover_power_w, rel=0.05)
 

@@ -190,10 +190,6 @@ def test_lqr_bus_voltage_compensation(preset):
     assert np.max(np.abs(res.altitude_m - res.altitude_m[0])) < 1e-9
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 29: with the zero-lift angle the tricopter's σ fell 0.138 → 0.093 (heave "
-    "damping 0.691 → 0.529 N·s/m) and the preloaded hold's height deviation over 3 s "
-    "(the LiPo sagging) grew to 1.26e-5 m, above the 1e-5 bound; not loosened"))
 def test_hover_start_is_an_equilibrium_of_the_cascade():
     """With the integrators preloaded the tricopter's PID cascade holds the banked trim
     still; from zero integrators it would want a level attitude and swing (the reason

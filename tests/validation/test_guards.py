@@ -19,7 +19,7 @@ The inputs (files written by the tests):
   (speed_max 400 rad/s), descending from 6 m to 1 m at 2 m/s: it cannot brake and
   hits the ground at ~2.5 m/s; and the slow-motor tricopter on the 1 m hover, whose
   oscillation tips it over near the ground until a rotor hub touches it;
-* rotor over-speed: the tricopter with a propeller rated to 10 000 rpm (its speed_max
+* rotor over-speed: the tricopter with a propeller rated to 9 000 rpm (its speed_max
   derives from that) flown by the LQR, which commands throttle without the rotor
   speed limit, on a 3 m/s climb: a rotor passes 1.2 x its limit;
 * diverged: the 2014 tricopter with a body inertia of 1e-5 kg·m² (the file rules do
@@ -133,8 +133,8 @@ def files(tmp_path_factory) -> dict[str, Path]:
             YANG, "[[0.92, 0.0, 0.0], [0.0, 0.92, 0.0], [0.0, 0.0, 0.78]]",
             "[[1e-5, 0.0, 0.0], [0.0, 1e-5, 0.0], [0.0, 0.0, 1e-5]]"),
             "[contact]\n", "[contact]\nbody_points_m = []\n"),
-        "prop-10000rpm.toml": _replace(TRICOPTER, "pitch_in = 4.5\n",
-                                       "pitch_in = 4.5\nmax_speed_rpm = 10000.0\n"),
+        "prop-9000rpm.toml": _replace(TRICOPTER, "pitch_in = 4.5\n",
+                                       "pitch_in = 4.5\nmax_speed_rpm = 9000.0\n"),
         "huge-gains.toml": _replace(_replace(GAINS, "[rate.roll]\nkp = 30.0",
                                              "[rate.roll]\nkp = 3000.0"),
                                     "[rate.pitch]\nkp = 30.0", "[rate.pitch]\nkp = 3000.0")
@@ -154,7 +154,7 @@ CASES = {
     "flew away": ("runaway.toml", "tricopter", "pid"),
     "flipped": ("high-climb.toml", "slow-motors.toml", "pid"),
     "crashed": ("fast-descent.toml", "weak-motors.toml", "pid"),
-    "rotor over-speed": ("fast-climb.toml", "prop-10000rpm.toml", "lqr"),
+    "rotor over-speed": ("fast-climb.toml", "prop-9000rpm.toml", "lqr"),
     "diverged": ("hover", "tiny-inertia.toml", "pid"),
 }
 
@@ -286,9 +286,9 @@ def test_tipping_over_near_the_ground_is_a_crash(files):
 
 def test_rotor_over_speed_is_above_its_limit(flown, files):
     s, log, i = _log_at_guard(flown, "rotor over-speed")
-    af = load_airframe(files["prop-10000rpm.toml"])
+    af = load_airframe(files["prop-9000rpm.toml"])
     wmax = af.rotors[0].speed_max_rad_s
-    assert wmax == pytest.approx(10000.0 * 2.0 * math.pi / 60.0)  # from the propeller rating
+    assert wmax == pytest.approx(9000.0 * 2.0 * math.pi / 60.0)  # from the propeller rating
     top = max(log[f"rotor{k + 1}_rad_s"][i] for k in range(af.n_rotors))
     assert top > OVERSPEED_FACTOR * wmax
 
@@ -348,26 +348,32 @@ def test_relaxing_the_limit_lets_the_flight_go_on(flown, files, guard, relaxed):
 
 def test_huge_gains_from_a_gains_file_end_the_flight(files):
     """100x rate gains make the attitude loop unstable: the oscillation grows within
-    seconds of take-off. Which guard ends it — the vehicle turning over, or falling
-    out of its ~1 m hover into the ground tilted — depends on the last bits of the
-    arithmetic (the motion is chaotic), so any of them is the right answer; an
-    ordinary finish is not."""
+    seconds of take-off. On the rigid body (aero off) a guard ends it within 60 s; which
+    one (the vehicle turning over, or falling out of its ~1 m hover into the ground
+    tilted) depends on the last bits of the arithmetic (the motion is chaotic), so any
+    of them is the right answer. With rotor aerodynamics (the preset) the rotors' rate
+    damping and the motors' saturation bound it to a limit cycle: since issue 29's
+    measured APC SF 8-inch constants it holds for the whole 2 minutes (median tilt 4°,
+    peaks of 20°), and the flight ends with its requirements failed, exit 1; before,
+    it turned over after about two minutes. Either way the flight is never reported as
+    a pass, and the oscillation never goes quiet after take-off."""
     a = load_airframe("tricopter")
     g = load_gains(a, files["huge-gains.toml"])
-    # with rotor aerodynamics (the preset) the rotors' rate damping holds the limit
-    # cycle at a few degrees for about two minutes before it turns over; on the rigid
-    # body (aero off) it grows within seconds (8 s)
-    for af, latest in ((a, None), (dataclasses.replace(a, aero=Aero()), 60.0)):
+    for af, aero in ((a, True), (dataclasses.replace(a, aero=Aero()), False)):
         f = fly_mission(af, load_mission("hover"), gains=g)
-        assert f.exit_status in ("flipped", "crashed", "diverged"), f.exit_status
-        assert f.exit_code == 3
         tilt = np.degrees(np.arccos(np.clip(np.cos(f.result.euler_rad[:, 0])
                                             * np.cos(f.result.euler_rad[:, 1]), -1, 1)))
-        assert tilt.max() > 45.0  # the loop went unstable, not a landing gone wrong
         t = f.result.time_s
         assert tilt[(t > 5.0) & (t < 10.0)].max() > 1.0  # never quiet after take-off
-        if latest is not None:
-            assert f.sim_time_s < latest
+        if aero and f.exit_status == "failed requirements":
+            assert f.exit_code == 1
+            assert np.median(tilt[t > 10.0]) > 1.0 and tilt.max() > 10.0  # a limit cycle
+            continue
+        assert f.exit_status in ("flipped", "crashed", "diverged"), f.exit_status
+        assert f.exit_code == 3
+        assert tilt.max() > 45.0  # the loop went unstable, not a landing gone wrong
+        if not aero:
+            assert f.sim_time_s < 60.0
 
 
 def test_a_stricter_attitude_limit_trips_on_an_ordinary_flight(files):

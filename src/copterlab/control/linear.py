@@ -76,6 +76,19 @@ def discrete_margins(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, d: float
             wpc = float(0.5 * (w[k] + w[k + 1]))
         elif g < 0 and (gr_db is None or g > gr_db):
             gr_db = g
+    # at the Nyquist frequency z = −1 and L is real: a negative L there is a phase
+    # crossover the grid, which stops just short of it, cannot see (the phase reaches
+    # −180° at π/T without passing it)
+    w_nyq = math.pi / ts
+    h_nyq = complex(np.asarray(Lm(-1.0)).reshape(-1)[0])
+    if chain is not None:
+        h_nyq *= complex(np.asarray(chain(np.array([w_nyq]))).reshape(-1)[0])
+    if h_nyq.real < 0.0 and abs(h_nyq.imag) <= 1e-9 * max(abs(h_nyq), 1e-300):
+        g = -20 * math.log10(max(abs(h_nyq), 1e-300))
+        if g >= 0 and (gm_db is None or g < gm_db):
+            gm_db, wpc = g, w_nyq
+        elif g < 0 and (gr_db is None or g > gr_db):
+            gr_db = g
     delay = math.radians(pm) / wgc if (pm is not None and wgc and pm > 0) else None
     closed = np.linalg.eigvals(Phi + np.outer(Gamma, c) / (1.0 - d))
     return {"gain_margin_db": gm_db, "gain_reduction_margin_db": gr_db,

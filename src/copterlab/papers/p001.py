@@ -49,7 +49,7 @@ from copterlab.units import G0, RPM_TO_RAD_S, SPEED_OF_SOUND
 ID = "001"
 TITLE, AUTHORS, SEED = PAPERS[ID].title, PAPERS[ID].authors, PAPERS[ID].seed
 AIRFRAME = "tricopter-as-published"
-FLYABLE = "tricopter"  # the re-specified design (1300 KV), for what needs a flying vehicle
+FLYABLE = "tricopter"  # the re-specified design (1200 KV), for what needs a flying vehicle
 
 # printed numbers
 TOTAL_KG = 1.5
@@ -534,7 +534,7 @@ def claims() -> list[Claim]:
          "ramp_s": s_cut.get("throttle_ramp_s")}, "m/s",
         s_cut["touchdown_speed_m_s"] is not None and s_cut["touchdown_speed_m_s"] < 0.5,
         f"endurance_flight on {FLYABLE} (the as-published design's drive train is unsafe; "
-        "this is the same frame with a 1300 KV winding): hover at 1 m from a full pack to the "
+        "this is the same frame with a 1200 KV winding): hover at 1 m from a full pack to the "
         "low-battery latch, then either the paper's ramp (collective throttle to zero over "
         f"{s_cut.get('throttle_ramp_s'):g} s, stabilisation on top) or copterlab's landing "
         "(descent under altitude control). Thrust falls below the weight early in the ramp "
