@@ -80,7 +80,53 @@ SLOW: dict[str, str] = {
     "tests/validation/test_identify_bem_roundtrip.py": "flights flown and fitted back",
     "tests/validation/test_batch.py::test_batch_flies_the_mission_as_fly_mission":
         "a mission flown batched and single",
+    "tests/validation/test_estimation.py::test_ekf_gps_nis_is_consistent":
+        "seeded filter runs for the NIS statistics",
+    "tests/papers/test_paper_cli.py::test_page_structure": "a paper's page reproduced",
+    "tests/unit/test_loopargs.py::test_every_caller_passes_the_one_bundle_type":
+        "every compiled caller of the loop bundle flown",
+    "tests/validation/test_run_folder.py::test_a_failing_study_figure_keeps_the_results":
+        "a study flown to its figures",
+    "tests/unit/test_cli_params.py::test_export_then_import_through_the_cli":
+        "flights before and after a parameter round trip",
+    "tests/validation/test_stage_digests.py::test_scenario_log_matches_its_record[batch/":
+        "the batch kernel's scenario",
+    "tests/unit/test_envs.py::test_observations_stay_in_the_declared_space_through_a_crash":
+        "episodes flown to a crash",
+    "tests/unit/test_envs.py::test_reset_seed_gives_bit_identical_episodes":
+        "randomised turbulent episodes flown twice",
+    "tests/validation/test_params_margins.py::test_reimported_cascade_has_the_same_margins":
+        "margins of every exported and re-imported cascade",
+    "tests/validation/test_sensors_in_loop.py::test_hover_on_pixhawk_holds_the_true_position":
+        "the hover mission flown on a board",
+    "tests/unit/test_cli_control.py::test_tune_loopshape_meets_its_request":
+        "a loop-shaping design checked by flight",
+    "tests/unit/test_plots_report.py::test_report_size_does_not_grow_with_the_log[500.0]":
+        "a 500 s flight's report",
 }
+
+# Under pytest-xdist (`-n N --dist loadgroup`, the README's test command) these run on one
+# worker, one after the other: the SITL tests bind fixed UDP/TCP ports (ArduPilot's JSON
+# port 9002 and its MAVLink ports at instance 0), and the benchmark-like tests measure a
+# whole command's time and memory.
+SERIAL: dict[str, str] = {
+    "tests/unit/test_sitl.py": "sitl-ports",
+    "tests/validation/test_sitl_udp.py": "sitl-ports",
+    "tests/validation/test_sitl_ardupilot.py": "sitl-ports",
+    "tests/fuzz/test_fuzz_sitl.py": "sitl-ports",
+    "tests/unit/test_batch_input.py::test_bench_reports_every_key_from_one_run": "bench",
+}
+
+
+def pytest_configure(config):
+    """Under pytest-xdist, compile the closed loop's kernels once here, in the controller,
+    before the workers start (``copterlab warmup``): otherwise every worker compiles
+    the same kernels into the one numba cache at the same time."""
+    if getattr(config, "workerinput", None) is None and getattr(config.option,
+                                                               "numprocesses", None):
+        from copterlab.tasks.doctor import warmup
+
+        warmup()
 
 
 def pytest_collection_modifyitems(config, items):
@@ -95,6 +141,9 @@ def pytest_collection_modifyitems(config, items):
             if node == k or node.startswith(k):
                 item.add_marker(pytest.mark.slow)
                 used.add(k)
+        for k, group in SERIAL.items():
+            if node == k or node.startswith(k):
+                item.add_marker(pytest.mark.xdist_group(group))
     # an entry whose file was collected but that matches no test is stale (renamed test)
     stale = [k for k in SLOW if k.split("::")[0] in files and k not in used]
     if stale:
