@@ -31,7 +31,7 @@ def main() -> None:
     args = ap.parse_args()
     from copterlab.airframe import load_airframe
     from copterlab.missions import parse_wind_spec
-    from copterlab.sim.batch import simulate_batch
+    from copterlab.sim.loop.batch import simulate_batch
 
     a = load_airframe("tricopter")
     rng = np.random.default_rng(1)

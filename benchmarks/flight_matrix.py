@@ -1,6 +1,6 @@
 """The flight matrix: every built-in mission × preset × board × controller × wind flown
 through ``copterlab fly … --no-plots --json --out DIR``, each cell's exit status checked
-against copterlab.sim.matrix.expected_exit, its stderr for a traceback and its run
+against copterlab.sim.flights.matrix.expected_exit, its stderr for a traceback and its run
 folder for log.csv and a summary.json that parses (docs/missions.md "The flight
 matrix").
 
@@ -14,7 +14,7 @@ CliRunner on ``copterlab.cli.app``: the compiled kernels stay loaded, a warm cel
 well under a second); ``--subprocess`` runs ``python -m copterlab`` for each cell
 instead, the truer test of "no traceback" at a few seconds of start-up a cell.
 ``--jobs N`` flies N cells at a time (worker processes). ``--covering``: only the CI
-subset (copterlab.sim.matrix.covering_cells). ``--out`` writes the records as JSON
+subset (copterlab.sim.flights.matrix.covering_cells). ``--out`` writes the records as JSON
 after every cell (``--resume`` skips the cells it already holds). Exit status 1 when
 any cell is not as expected (a traceback, an incomplete folder, an unexpected status).
 """
@@ -33,8 +33,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from copterlab.sim import matrix  # noqa: E402
-from copterlab.sim.matrix import Cell  # noqa: E402
+from copterlab.sim.flights import matrix  # noqa: E402
+from copterlab.sim.flights.matrix import Cell  # noqa: E402
 from flight_cells import fly_cell  # noqa: E402
 
 # the requirements' short names in the table

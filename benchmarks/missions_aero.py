@@ -19,7 +19,7 @@ import time
 from copterlab.airframe import list_presets, load_airframe
 from copterlab.airframe.model import Aero
 from copterlab.missions import load_mission, parse_wind_spec
-from copterlab.sim.flight import fly_mission
+from copterlab.sim.flights.flight import fly_mission
 
 MISSIONS = ("hover", "circle", "path")
 WINDS = ("calm", "light", "moderate")

@@ -23,8 +23,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=200)
     args = ap.parse_args()
-    from copterlab.sim.study_batch import evaluate_samples_batched
-    from copterlab.sim.sweep import Study, run_study
+    from copterlab.sim.studies.run import run_study
+    from copterlab.sim.studies.study_batch import evaluate_samples_batched
+    from copterlab.sim.studies.sweep import Study
 
     study = Study(airframe="tricopter", mission="path", wind="light", seed=2026, n=args.n,
                   vary=(("mass_kg", "±10%"),))

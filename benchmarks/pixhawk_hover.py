@@ -22,7 +22,7 @@ import numpy as np
 from copterlab.airframe import load_airframe
 from copterlab.missions import load_mission
 from copterlab.sensors import load_profile
-from copterlab.sim.flight import fly_mission
+from copterlab.sim.flights.flight import fly_mission
 
 
 def main() -> None:

@@ -21,7 +21,7 @@ import numpy as np
 
 from copterlab.airframe import load_airframe
 from copterlab.missions import load_mission
-from copterlab.sim.flight import fly_mission
+from copterlab.sim.flights.flight import fly_mission
 
 AIRFRAMES = ("tricopter", "quad-x-f450", "quad-plus-f450")
 MISSIONS = ("hover", "circle", "path", "endurance")
@@ -60,9 +60,9 @@ def touchdown(seeds: int) -> None:
 
 
 def cost(seconds: float) -> None:
-    from copterlab.sim.closed_loop import closed_loop_run, loop_setup, new_bundle
-    from copterlab.sim.flight import mission_run
-    from copterlab.sim.sensing import resolve_sensing
+    from copterlab.sim.flights.flight import mission_run
+    from copterlab.sim.loop.closed_loop import closed_loop_run, loop_setup, new_bundle
+    from copterlab.sim.loop.sensing import resolve_sensing
 
     af = load_airframe("tricopter")
     run = mission_run(af, load_mission("hover"))  # the hover reference, flown by each board

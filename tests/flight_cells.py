@@ -1,6 +1,6 @@
-"""One cell of the flight matrix (:mod:`copterlab.sim.matrix`) flown through the real
+"""One cell of the flight matrix (:mod:`copterlab.sim.flights.matrix`) flown through the real
 CLI entry, ``copterlab fly … --no-plots --json --out DIR``, and checked: its exit
-status against :func:`~copterlab.sim.matrix.expected_exit`, a traceback, a refusal's
+status against :func:`~copterlab.sim.flights.matrix.expected_exit`, a traceback, a refusal's
 one line, and the run folder it leaves. Used by tests/validation/test_flight_matrix.py
 and benchmarks/flight_matrix.py (which puts tests/ on its path)."""
 
@@ -13,7 +13,7 @@ import time
 import traceback
 from pathlib import Path
 
-from copterlab.sim.matrix import Cell, expected_exit
+from copterlab.sim.flights.matrix import Cell, expected_exit
 
 LOG_CSV, SUMMARY_JSON = "log.csv", "summary.json"
 

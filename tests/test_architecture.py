@@ -261,7 +261,7 @@ def _mod(name: str, source: str, *, is_package: bool = False) -> Module:
         ("copterlab.papers", "from copterlab.cli import app\n", True, "layer 10"),
         # the run folder's files (io) sit below what draws them, above what computes them
         ("copterlab.io.rundir", "from copterlab.plots import plot_run\n", False, "layer 9"),
-        ("copterlab.sim.core", "from copterlab.io import write_log\n", False, "layer 8"),
+        ("copterlab.sim.loop.core", "from copterlab.io import write_log\n", False, "layer 8"),
         ("copterlab.logschema", "from copterlab.airframe import Airframe\n", False,
          "layer 0"),
         # the command functions are below the command line, above everything else

@@ -59,7 +59,7 @@ _EXPORTS = {
     "hover_trim": "copterlab.trim",
     "TrimResult": "copterlab.trim",
     "simulate_open_loop": "copterlab.sim",
-    "simulate_batch": "copterlab.sim.batch",
+    "simulate_batch": "copterlab.sim.loop.batch",
     "SimResult": "copterlab.sim",
     "to_iosystem": "copterlab.linearize",
 }

@@ -30,7 +30,7 @@ def flight():
     from copterlab.airframe import load_airframe
     from copterlab.io.rundir import dumps_json
     from copterlab.missions import mission_from_toml
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     a = load_airframe("tricopter")
     f = fly_mission(a, mission_from_toml(short_mission("fuzz"), file="fuzz.toml"))

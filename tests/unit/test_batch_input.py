@@ -23,8 +23,8 @@ def tri():
 @pytest.fixture
 def no_setup(monkeypatch):
     """Fail the test if the batch gets as far as building its arrays (trim, packing)."""
-    import copterlab.sim.batch as batch
-    import copterlab.sim.batch_plan as batch_plan
+    import copterlab.sim.loop.batch as batch
+    import copterlab.sim.loop.batch_plan as batch_plan
 
     def boom(*a, **k):
         raise AssertionError("validation let bad input through to the setup")
@@ -102,7 +102,7 @@ def test_other_arguments(tri, no_setup):
 
 
 def test_override_names_documented(tri):
-    from copterlab.sim import batch
+    from copterlab.sim.loop import batch
 
     names = batch.override_names(tri)
     for must in ("mass_kg", "inertia_kg_m2.0.0", "inertia_kg_m2.2.2", "thrust_coeff_scale",

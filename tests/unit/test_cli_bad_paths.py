@@ -15,7 +15,7 @@ from copterlab.cli import app
 from copterlab.control.config import load_gains
 from copterlab.errors import InputError
 from copterlab.io import check_writable_parent
-from copterlab.sim.sweep import (
+from copterlab.sim.studies.sweep import (
     MAX_STUDY_SAMPLES,
     check_study_size,
     parse_grid,
@@ -167,7 +167,7 @@ def test_the_study_limit_is_one_number() -> None:
 
 
 def test_results_that_would_not_fit_in_memory_are_refused(monkeypatch) -> None:
-    import copterlab.sim.batch as batch
+    import copterlab.sim.loop.batch as batch
 
     monkeypatch.setattr(batch, "available_memory_bytes", lambda: 1_000_000)
     with pytest.raises(InputError, match=r"^--grid: the results of 1000 flights need about "

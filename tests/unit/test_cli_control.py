@@ -89,7 +89,7 @@ def test_step_with_unstable_gains_is_exit_1(tmp_path):
     # settling band is chance), never the exponential of the linear model
     from copterlab.airframe import load_airframe
     from copterlab.control.config import load_gains
-    from copterlab.sim.step import step_response
+    from copterlab.sim.analyses.step import step_response
 
     af = load_airframe("quad-x-f450")
     sr = step_response(af, "roll", gains=load_gains(af, f), linear=False)

@@ -116,7 +116,7 @@ def test_a_flight_compiles_each_kernel_for_one_signature():
     from copterlab.airframe import load_airframe
     from copterlab.dynamics import derivative_into
     from copterlab.missions import load_mission
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     res = fly_mission(load_airframe("tricopter"), load_mission("hover"))
     assert res.passed
@@ -145,8 +145,8 @@ from copterlab.control.lqr import lqr_step
 from copterlab.jit import python_twins
 from copterlab.missions import load_mission, parse_wind_spec
 from copterlab.missions.wind import wind_step
-from copterlab.sim.flight import fly_mission
-from copterlab.sim.stages import metrics_stage, run_steps
+from copterlab.sim.flights.flight import fly_mission
+from copterlab.sim.loop.stages import metrics_stage, run_steps
 
 def counts():
     return {d.py_func.__name__: len(d.signatures)
@@ -200,8 +200,8 @@ def test_warmup_fills_a_cold_cache_and_doctor_reports_it_warm(tmp_path):
     parts = {p["what"]: p for p in w["parts"]}
     assert set(parts) == {"fly", "simulate", "batch"}
     assert "copterlab.dynamics.derivative_into" in parts["fly"]["kernels"]
-    assert "copterlab.sim.stages.run_steps" in parts["fly"]["kernels"]
-    assert "copterlab.sim.batch.batch_kernel" in parts["batch"]["kernels"]
+    assert "copterlab.sim.loop.stages.run_steps" in parts["fly"]["kernels"]
+    assert "copterlab.sim.loop.batch.batch_kernel" in parts["batch"]["kernels"]
     assert all(p["compile_s"] > 0 for p in parts.values())
     assert w["compile_s"] == pytest.approx(sum(p["compile_s"] for p in parts.values()),
                                            abs=0.01)
@@ -219,15 +219,15 @@ def test_warmup_fills_a_cold_cache_and_doctor_reports_it_warm(tmp_path):
 @jit_on
 def test_the_predicted_loop_signature_is_the_one_a_flight_calls():
     """`copterlab fly` compiles the closed loop before its trim from a predicted signature
-    (copterlab.sim.prewarm): after a real flight, compiling that signature adds no second
+    (copterlab.sim.loop.prewarm): after a real flight, compiling that signature adds no second
     version of run_steps (a wrong prediction would compile the loop twice)."""
     from copterlab.airframe import load_airframe
     from copterlab.control.registry import CONTROLLERS, build_controller
     from copterlab.missions import load_mission, parse_wind_spec
     from copterlab.missions.wind import pack_wind
-    from copterlab.sim.flight import fly_mission
-    from copterlab.sim.prewarm import controller_code, loop_signature
-    from copterlab.sim.stages import run_steps
+    from copterlab.sim.flights.flight import fly_mission
+    from copterlab.sim.loop.prewarm import controller_code, loop_signature
+    from copterlab.sim.loop.stages import run_steps
 
     af = load_airframe("tricopter")
     for controller, wind in (("pid", None), ("lqr", "light+seed:2")):
@@ -255,7 +255,7 @@ def test_the_prewarm_helper_compiles_the_derivative_and_the_figures_kernels(tmp_
     path.write_bytes(pickle.dumps(load_airframe("quad-x-f450")))
     cache = tmp_path / "numba"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-    r = subprocess.run([sys.executable, "-m", "copterlab.sim.prewarm", str(path)],
+    r = subprocess.run([sys.executable, "-m", "copterlab.sim.loop.prewarm", str(path)],
                        capture_output=True, text=True, env=env, timeout=600)
     assert r.returncode == 0, r.stderr
     index = {p.name.split("-")[0].split(".")[-1] for p in cache.rglob("*.nbi")}

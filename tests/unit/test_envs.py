@@ -23,14 +23,14 @@ from copterlab.envs.task import GUARD_PENALTY, TOUCHDOWN_BONUS
 from copterlab.envs.vector import CopterVectorEnv
 from copterlab.errors import CopterlabError
 from copterlab.frames import quat_to_euler
-from copterlab.sim.layout import (
+from copterlab.sim.loop.layout import (
     GUARD_CRASH,
     GUARD_FLIP,
     GUARD_FLYAWAY,
     STATUS_LANDED,
     STATUS_NONFINITE,
 )
-from copterlab.sim.sweep import draw_spec, parse_spec
+from copterlab.sim.studies.sweep import draw_spec, parse_spec
 from copterlab.units import G0
 
 IDS = list(copterlab.envs.ENV_IDS)
@@ -417,7 +417,7 @@ def test_an_air_start_needs_an_air_mission_above_the_gear():
     from copterlab.airframe import load_airframe
     from copterlab.envs.task import task_mission
     from copterlab.missions import load_mission
-    from copterlab.sim.flight import mission_run
+    from copterlab.sim.flights.flight import mission_run
 
     af = load_airframe("tricopter")
     with pytest.raises(CopterlabError, match=r"^air_start_m: hover starts on the ground"):

@@ -110,7 +110,7 @@ def test_compile_time_estimate(tmp_path, monkeypatch):
     watch = jit.CompileWatch()
     jit.record_compile("fly", watch)  # nothing compiled: nothing recorded
     assert not (cache.parent / "compile_s.json").exists()
-    watch.seconds, watch.kernels = 37.25, [("copterlab.sim.closed_loop", "_run_chunk")]
+    watch.seconds, watch.kernels = 37.25, [("copterlab.sim.loop.closed_loop", "_run_chunk")]
     jit.record_compile("fly", watch)
     assert jit.expected_compile_s() == 37.25
     assert jit.expected_compile_s("bench") == jit.DEFAULT_COMPILE_S

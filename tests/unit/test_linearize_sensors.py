@@ -14,7 +14,7 @@ import pytest
 
 from copterlab.airframe import load_airframe
 from copterlab.linearize import imu_chain, linearize, sensor_chain_tf
-from copterlab.sim.sensing import chain_delay_s, resolve_sensing, sensor_chain
+from copterlab.sim.loop.sensing import chain_delay_s, resolve_sensing, sensor_chain
 from copterlab.trim import hover_trim
 
 DT = 1e-3

@@ -99,7 +99,7 @@ def test_a_flight_with_its_logs_imports_no_plotting_or_pandas(tmp_path):
         "from copterlab.airframe import load_airframe\n"
         "from copterlab.io import save_result\n"
         "from copterlab.missions import load_mission\n"
-        "from copterlab.sim.flight import fly_mission\n"
+        "from copterlab.sim.flights.flight import fly_mission\n"
         "f = fly_mission(load_airframe('tricopter'), load_mission('hover'))\n"
         f"save_result(f.result, {str(tmp_path)!r}, summary=f.summary(), parquet=True)\n"
         "print(sorted(m for m in ('pandas', 'matplotlib', 'plotly', 'scipy.optimize')\n"

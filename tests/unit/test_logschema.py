@@ -10,7 +10,7 @@ from copterlab import logschema as ls
 from copterlab.airframe import load_airframe
 from copterlab.missions import load_mission
 from copterlab.sim import simulate_open_loop
-from copterlab.sim.flight import fly_mission
+from copterlab.sim.flights.flight import fly_mission
 from copterlab.trim import hover_trim
 
 

@@ -1,4 +1,4 @@
-"""The compiled loop's arrays as typed bundles (copterlab.sim.loopargs): one builder, and
+"""The compiled loop's arrays as typed bundles (copterlab.sim.loop.loopargs): one builder, and
 every caller of the loop passes exactly the one bundle type."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numba
 import numpy as np
 import pytest
 
-from copterlab.sim.loopargs import (
+from copterlab.sim.loop.loopargs import (
     LOOP_FIELDS,
     BatchArgs,
     FleetArgs,
@@ -92,9 +92,9 @@ def test_every_caller_passes_the_one_bundle_type():
     from copterlab.airframe import load_airframe
     from copterlab.envs.fleet import _fly_kernel
     from copterlab.missions import load_mission
-    from copterlab.sim.batch import batch_kernel, simulate_batch
-    from copterlab.sim.flight import fly_mission
-    from copterlab.sim.stages import run_steps
+    from copterlab.sim.flights.flight import fly_mission
+    from copterlab.sim.loop.batch import batch_kernel, simulate_batch
+    from copterlab.sim.loop.stages import run_steps
 
     af = load_airframe("tricopter")
     assert fly_mission(af, load_mission("hover"), controller="pid").exit_status == "completed"

@@ -11,8 +11,8 @@ from copterlab.control.config import load_gains
 from copterlab.control.registry import CONTROLLERS, build_controller, check_controller
 from copterlab.dynamics import pack_params
 from copterlab.errors import InputError
-from copterlab.sim.batch import override_names, patch_vehicle
-from copterlab.sim.paths import TGT_P, apply_parameters, parameter_paths, patch_table
+from copterlab.sim.loop.batch import override_names, patch_vehicle
+from copterlab.sim.loop.paths import TGT_P, apply_parameters, parameter_paths, patch_table
 
 
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))

@@ -1,4 +1,4 @@
-"""Batched closed loop (copterlab.sim.batch): every vehicle of a batch equals its single
+"""Batched closed loop (copterlab.sim.loop.batch): every vehicle of a batch equals its single
 run bit for bit — final state, decimated log and every summary metric, recomputed
 here from the single run's per-step log — and a summary-only batch of 100 000
 vehicles holds well under 1 GB (arrays' nbytes; nothing is timed)."""
@@ -22,15 +22,15 @@ from copterlab.dynamics import (
 )
 from copterlab.missions import parse_wind_spec
 from copterlab.missions.reference import hold_reference
-from copterlab.sim import layout as core
-from copterlab.sim.batch import (
+from copterlab.sim.loop import layout as core
+from copterlab.sim.loop.batch import (
     estimate_bytes,
     plan_batch,
     run_plan,
     simulate_batch,
     vehicle_arrays,
 )
-from copterlab.sim.closed_loop import closed_loop_run, new_bundle
+from copterlab.sim.loop.closed_loop import closed_loop_run, new_bundle
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +136,7 @@ def test_batch_flies_the_mission_as_fly_mission(tri):
     """No overrides: the batch's vehicle is fly_mission's flight (same start, reference,
     events, wind) — the whole path mission to touchdown, bit for bit."""
     from copterlab.missions import load_mission
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     m = load_mission("path")
     f = fly_mission(tri, m)
@@ -157,7 +157,7 @@ def test_chunked_flight_in_turbulence_equals_one_batch_run(tri):
     """fly_mission integrates in 1 s chunks, the batch in one go: with Dryden turbulence
     (whose time constants follow the airspeed of the previous step, carried between
     chunks) the two still agree bit for bit."""
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     wind = parse_wind_spec("moderate")
     f = fly_mission(tri, _path(), wind=wind)
@@ -174,7 +174,7 @@ def _path():
 
 def test_hold_reference_batch_equals_simulate_closed_loop(tri):
     from copterlab.control.cascade import REF_SIZE
-    from copterlab.sim.closed_loop import simulate_closed_loop
+    from copterlab.sim.loop.closed_loop import simulate_closed_loop
 
     ref = np.zeros(REF_SIZE)
     ref[0], ref[2], ref[9] = 0.5, -1.5, 0.3
@@ -206,7 +206,7 @@ def test_summary_only_batch_of_100k_fits_in_1gb(tri):
 def test_plant_overrides_leave_the_controller_nominal(tri):
     """mass, inertia and rotor coefficients are plant values: the packed controller (its mass,
     inertia, rotor torque coefficients, allocation) stays the nominal airframe's, as in a Monte
-    Carlo study (copterlab.sim.sweep); only control.* overrides change it."""
+    Carlo study (copterlab.sim.studies.sweep); only control.* overrides change it."""
     from copterlab.control.cascade import C_MASS
     from copterlab.dynamics import P_INERTIA, P_MASS
 

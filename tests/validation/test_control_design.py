@@ -25,10 +25,10 @@ from copterlab.errors import InputError
 from copterlab.linearize import linearize
 from copterlab.missions.reference import hold_reference
 from copterlab.sim import build_controller, simulate_closed_loop
-from copterlab.sim.analysis import at_hover, step_reference
-from copterlab.sim.margins import loop_margins
-from copterlab.sim.step import step_response
-from copterlab.sim.tuning import _Loop, tune_zn, ultimate_gain
+from copterlab.sim.analyses.analysis import at_hover, step_reference
+from copterlab.sim.analyses.margins import loop_margins
+from copterlab.sim.analyses.step import step_response
+from copterlab.sim.analyses.tuning import _Loop, tune_zn, ultimate_gain
 from copterlab.trim import hover_trim
 
 PRESETS = ("tricopter", "quad-x-f450")

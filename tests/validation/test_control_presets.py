@@ -19,7 +19,7 @@ import pytest
 
 from copterlab.airframe import load_airframe
 from copterlab.budget import motor_time_constant
-from copterlab.sim.step import step_response
+from copterlab.sim.analyses.step import step_response
 
 pytestmark = pytest.mark.slow
 

@@ -17,14 +17,14 @@ import numba
 import numpy as np
 import pytest
 
-import copterlab.sim.flight as flight
+import copterlab.sim.flights.flight as flight
 from copterlab.airframe import load_airframe
 from copterlab.control.cascade import REF_POS, REF_SIZE, REF_YAW
 from copterlab.missions import compile_mission, mission_from_toml, parse_wind_spec
 from copterlab.missions.reference import hold_reference
 from copterlab.missions.wind import pack_wind
 from copterlab.sim import build_controller, closed_loop_run, simulate_closed_loop
-from copterlab.sim.closed_loop import loop_setup, new_bundle
+from copterlab.sim.loop.closed_loop import loop_setup, new_bundle
 from copterlab.trim import hover_trim
 
 HERE = Path(__file__).resolve().parent
@@ -230,7 +230,7 @@ import sys
 sys.path[:0] = [{tests!r}, {here!r}]
 import numba
 import numpy as np
-import copterlab.sim.stages as core
+import copterlab.sim.loop.stages as core
 from test_determinism import closed_loop_scenario
 X = closed_loop_scenario()
 jit = not numba.config.DISABLE_JIT and hasattr(core.run_steps, "signatures")
@@ -249,7 +249,7 @@ def closed_loop_scenario() -> np.ndarray:
 
 @pytest.mark.nojit
 def test_closed_loop_compiled_and_pure_python_agree(tmp_path):
-    import copterlab.sim.stages as core
+    import copterlab.sim.loop.stages as core
 
     here_jit = not numba.config.DISABLE_JIT and hasattr(core.run_steps, "signatures")
     X_here = closed_loop_scenario()

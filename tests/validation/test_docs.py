@@ -434,7 +434,7 @@ def test_params_md_margin_tables():
     from copterlab.airframe import load_airframe
     from copterlab.control.config import load_gains
     from copterlab.control.params import import_params
-    from copterlab.sim.margins import loop_margins
+    from copterlab.sim.analyses.margins import loop_margins
 
     doc = ROOT / "docs" / "params.md"
     keys = ("phase_margin_deg", "gain_crossover_rad_s", "gain_margin_db")

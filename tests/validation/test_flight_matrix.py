@@ -1,10 +1,10 @@
 """The flight matrix's covering subset flown through the CLI (issue 28, "the matrix flown").
 
 Every built-in mission, preset, board, controller and wind is flown at least once
-(``copterlab.sim.matrix.covering_cells``: a greedy cover, `endurance` once, on the
+(``copterlab.sim.flights.matrix.covering_cells``: a greedy cover, `endurance` once, on the
 preset of shortest endurance) with ``--no-plots``, in this process through the CLI's
 own entry, and each cell must end with its expected exit status
-(``copterlab.sim.matrix.expected_exit``), print no traceback, and leave a complete run
+(``copterlab.sim.flights.matrix.expected_exit``), print no traceback, and leave a complete run
 folder (log.csv, a summary.json that parses), or, refused, one line and no folder. The
 whole matrix: ``python benchmarks/flight_matrix.py`` (docs/missions.md "The flight
 matrix", where this subset's cost is stated).
@@ -18,7 +18,7 @@ import pytest
 
 from copterlab.airframe import load_airframe
 from copterlab.budget import compute_budget
-from copterlab.sim import matrix
+from copterlab.sim.flights import matrix
 from flight_cells import fly_cell
 
 COVER = matrix.covering_cells()

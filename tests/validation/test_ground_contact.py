@@ -18,8 +18,8 @@ from copterlab.dynamics import P_N_BODY, body_penetration, gear_penetration, pac
 from copterlab.errors import AirframeError
 from copterlab.frames import quat_to_rotmat
 from copterlab.sim import simulate_open_loop
-from copterlab.sim.layout import GR_SIZE, GuardLimits
-from copterlab.sim.stages import guard_stage
+from copterlab.sim.loop.layout import GR_SIZE, GuardLimits
+from copterlab.sim.loop.stages import guard_stage
 from copterlab.units import G0
 
 

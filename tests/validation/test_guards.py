@@ -46,7 +46,7 @@ from copterlab.control.config import load_gains
 from copterlab.errors import InputError
 from copterlab.io import read_log
 from copterlab.missions import load_mission
-from copterlab.sim.flight import (
+from copterlab.sim.flights.flight import (
     CRASH_SPEED_M_S,
     FLIP_TILT_RAD,
     FLYAWAY_DISTANCE_M,
@@ -306,7 +306,7 @@ def test_diverged_ends_in_a_non_finite_state(flown):
 def test_partial_log_does_not_depend_on_the_chunk_size(files, monkeypatch, chunk_s):
     """Guards run between chunks, but the log is cut at the first offending sample: a
     flight stopped by a guard logs the same bytes whatever the chunk size."""
-    import copterlab.sim.flight as flight
+    import copterlab.sim.flights.flight as flight
 
     mission, airframe, controller = CASES["flew away"]
     ref = _fly(files, mission, airframe, controller)

@@ -34,7 +34,7 @@ from copterlab.identify import identified_airframe, identify  # noqa: E402
 from copterlab.io.ulog_export import run_ulog  # noqa: E402
 from copterlab.io.ulog_read import flight_data  # noqa: E402
 from copterlab.missions import mission_from_toml  # noqa: E402
-from copterlab.sim.flight import fly_mission  # noqa: E402
+from copterlab.sim.flights.flight import fly_mission  # noqa: E402
 
 MISSION = """name = "bem-identify"
 [[segments]]

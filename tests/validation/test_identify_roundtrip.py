@@ -25,7 +25,7 @@ from copterlab.identify import identify  # noqa: E402
 from copterlab.io.ulog_export import run_ulog  # noqa: E402
 from copterlab.io.ulog_read import flight_data, log_info  # noqa: E402
 from copterlab.missions import mission_from_toml  # noqa: E402
-from copterlab.sim.flight import fly_mission  # noqa: E402
+from copterlab.sim.flights.flight import fly_mission  # noqa: E402
 
 JMAVSIM = Path(__file__).resolve().parents[2] / "examples" / "airframes" / "jmavsim-iris.toml"
 MISSION = short_mission("identify-roundtrip")

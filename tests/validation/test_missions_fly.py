@@ -18,7 +18,7 @@ import pytest
 
 from copterlab.airframe import load_airframe
 from copterlab.missions import load_mission, parse_wind_spec
-from copterlab.sim.flight import fly_mission
+from copterlab.sim.flights.flight import fly_mission
 
 AIRFRAMES = ("tricopter", "quad-x-f450", "quad-plus-f450")
 

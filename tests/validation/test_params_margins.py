@@ -16,7 +16,7 @@ import pytest
 from copterlab.airframe import load_airframe
 from copterlab.control.config import load_gains
 from copterlab.control.params import ARDUPILOT, PX4, export_params, import_params, render_params
-from copterlab.sim.margins import loop_margins
+from copterlab.sim.analyses.margins import loop_margins
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "ardupilot"
 

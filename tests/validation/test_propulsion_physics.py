@@ -37,8 +37,8 @@ from copterlab.dynamics import (
 from copterlab.missions.reference import hold_reference
 from copterlab.propulsion import cell_ocv, full_throttle_speed, steady_throttle
 from copterlab.sim import simulate_closed_loop, simulate_open_loop
-from copterlab.sim.closed_loop import resting_altitude
-from copterlab.sim.endurance import endurance_flight
+from copterlab.sim.flights.endurance import endurance_flight
+from copterlab.sim.loop.closed_loop import resting_altitude
 from copterlab.trim import hover_trim
 from copterlab.units import G0
 

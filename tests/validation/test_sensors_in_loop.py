@@ -19,7 +19,7 @@ from copterlab.airframe import load_airframe
 from copterlab.errors import InputError
 from copterlab.missions import load_mission
 from copterlab.sensors import profile_from_dict
-from copterlab.sim.sensing import resolve_sensing
+from copterlab.sim.loop.sensing import resolve_sensing
 from sensor_helpers import MODELLED  # only errors the EKF models
 
 
@@ -30,7 +30,7 @@ def tricopter():
 
 @pytest.fixture(scope="module")
 def hover_pixhawk(tricopter):
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     return fly_mission(tricopter, load_mission("hover"), sensors="pixhawk", sensor_seed=1)
 
@@ -73,7 +73,7 @@ def test_the_log_keeps_truth_estimate_sigma_innovations_and_test_ratios(hover_pi
 
 
 def test_estimate_stays_inside_its_3_sigma_with_only_modelled_errors(tricopter):
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     p = profile_from_dict(MODELLED)
     f = fly_mission(tricopter, load_mission("path"), sensors=p, estimator="ekf",
@@ -89,14 +89,14 @@ def test_estimate_stays_inside_its_3_sigma_with_only_modelled_errors(tricopter):
 
 
 def _setup(tricopter, profile="pixhawk", seed=3):
-    from copterlab.sim.flight import mission_run
+    from copterlab.sim.flights.flight import mission_run
 
     return mission_run(tricopter, load_mission("path"), sensing=resolve_sensing(profile),
                        sensor_seed=seed).setup
 
 
 def test_a_chunked_run_equals_the_whole_with_sensors(tricopter):
-    from copterlab.sim.closed_loop import closed_loop_run, new_bundle
+    from copterlab.sim.loop.closed_loop import closed_loop_run, new_bundle
 
     s = _setup(tricopter)
     whole = new_bundle(s)
@@ -111,8 +111,8 @@ def test_a_chunked_run_equals_the_whole_with_sensors(tricopter):
 
 
 def test_a_batched_vehicle_equals_its_single_run_with_sensors(tricopter):
-    from copterlab.sim.batch import plan_batch, run_plan, vehicle_arrays
-    from copterlab.sim.closed_loop import closed_loop_run, new_bundle
+    from copterlab.sim.loop.batch import plan_batch, run_plan, vehicle_arrays
+    from copterlab.sim.loop.closed_loop import closed_loop_run, new_bundle
 
     plan = plan_batch(tricopter, "path", n=3, duration_s=4.0,
                       sensing=resolve_sensing("pixhawk"), sensor_seeds=[5, 6, 7])
@@ -129,7 +129,7 @@ def test_a_batched_vehicle_equals_its_single_run_with_sensors(tricopter):
 
 
 def test_a_board_without_position_sensors_cannot_fly_a_mission(tricopter):
-    from copterlab.sim.flight import mission_run
+    from copterlab.sim.flights.flight import mission_run
 
     for board, what in (("kk", "accelerometer"), ("kk2", "GPS")):
         with pytest.raises(InputError, match=what):
@@ -184,8 +184,8 @@ def test_margins_lose_the_phase_the_sensor_chain_adds_at_crossover(tricopter):
     """The board's IMU filter and sample hold in series with the loop: below the filter's
     cutoff its gain is ~1, so the crossover stays put and the phase margin falls by the
     element's own phase lag there (closed form of the filter's response)."""
-    from copterlab.sim.margins import loop_margins
-    from copterlab.sim.sensing import chain_delay_s, sensor_chain
+    from copterlab.sim.analyses.margins import loop_margins
+    from copterlab.sim.loop.sensing import chain_delay_s, sensor_chain
 
     loops = ("rate_roll", "attitude_roll")
     ideal = loop_margins(tricopter, loops=loops)
@@ -208,7 +208,7 @@ def test_the_report_gets_an_estimation_page_only_with_sensors(tmp_path, hover_pi
     pytest.importorskip("plotly")
     from copterlab.io import save_result
     from copterlab.report import write_report
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     ideal = fly_mission(load_airframe("tricopter"), load_mission("hover"))
     for name, f, has in (("board", hover_pixhawk, True), ("ideal", ideal, False)):
@@ -225,7 +225,8 @@ def test_monte_carlo_over_sensor_seeds_gives_the_same_rows_on_both_backends():
     import json as _json
     from dataclasses import asdict
 
-    from copterlab.sim.sweep import Study, evaluate_samples, sensor_seed_of
+    from copterlab.sim.studies.run import evaluate_samples
+    from copterlab.sim.studies.sweep import Study, sensor_seed_of
 
     study = Study(airframe="tricopter", mission="hover", n=2, seed=4, sensors="pixhawk")
     js = _json.dumps(asdict(study), sort_keys=True)

@@ -1,6 +1,6 @@
 """Recorded logs of a scenario set: the closed loop's logs stay what they were.
 
-The loop was cut into named stages (sim/stages.py) with identity sensors and estimator;
+The loop was cut into named stages (sim/loop/stages.py) with identity sensors and estimator;
 before and after, every log of this set was compared bit for bit (docs/architecture.md).
 This test keeps that, to within what another machine can change: each scenario's log
 columns are recorded by their row count, mean, RMS, largest magnitude and 33 evenly
@@ -77,9 +77,9 @@ def scenario_records() -> dict[str, dict]:
     and landing) and a turbulent batch's summaries."""
     from copterlab.airframe import load_airframe
     from copterlab.missions import load_mission, parse_wind_spec
-    from copterlab.sim.batch import simulate_batch
-    from copterlab.sim.endurance import endurance_flight
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.endurance import endurance_flight
+    from copterlab.sim.flights.flight import fly_mission
+    from copterlab.sim.loop.batch import simulate_batch
 
     out = {}
     for af, mission, ctrl, wind in FLIGHTS:

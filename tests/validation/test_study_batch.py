@@ -7,8 +7,9 @@ import math
 
 import pytest
 
-from copterlab.sim.study_batch import evaluate_samples_batched
-from copterlab.sim.sweep import Study, evaluate_samples
+from copterlab.sim.studies.run import evaluate_samples
+from copterlab.sim.studies.study_batch import evaluate_samples_batched
+from copterlab.sim.studies.sweep import Study
 
 CASES = [
     # calm, PID, tricopter: plant, propulsion and gain paths, a short mission

@@ -18,12 +18,12 @@ pq = pytest.importorskip("pyarrow.parquet")
 
 from copterlab.errors import InputError  # noqa: E402
 from copterlab.missions import load_mission  # noqa: E402
-from copterlab.sim.sweep import (  # noqa: E402
+from copterlab.sim.studies.run import run_study  # noqa: E402
+from copterlab.sim.studies.sweep import (  # noqa: E402
     Study,
     parse_grid,
     parse_spec,
     parse_vary,
-    run_study,
     sample_values,
 )
 
@@ -106,7 +106,7 @@ def test_client_killed_then_resumed_gives_the_same_table(tmp_path: Path) -> None
 
 def test_worker_killed_mid_run_loses_no_sample(tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
-    from copterlab.sim import sweep
+    from copterlab.sim.studies import run
 
     study = Study(airframe="quad-x-f450", mission="circle", seed=5, n=6,
                   vary=parse_vary(["mass_kg=±5%"]))
@@ -114,12 +114,12 @@ def test_worker_killed_mid_run_loses_no_sample(tmp_path: Path) -> None:
                                        dashboard_address=None)
     killed = []
 
-    real = sweep._dask_client
+    real = run._dask_client
 
     def client_of_this_cluster(scheduler):
         return distributed.Client(cluster), None  # the test owns (and closes) the cluster
 
-    sweep._dask_client = client_of_this_cluster
+    run._dask_client = client_of_this_cluster
     try:
         def progress(done: int, total: int) -> None:
             if done >= 1 and not killed:
@@ -129,7 +129,7 @@ def test_worker_killed_mid_run_loses_no_sample(tmp_path: Path) -> None:
 
         res = run_study(study, tmp_path / "w", chunk_size=1, scheduler="x", progress=progress)
     finally:
-        sweep._dask_client = real
+        run._dask_client = real
         cluster.close()
     assert killed
     rows = _rows(tmp_path / "w")
@@ -182,8 +182,10 @@ NOMINAL_STUDY = Study(airframe="quad-x-f450", mission="circle", seed=11, n=2,
 
 def test_a_varied_sample_flies_the_nominal_controller() -> None:
     from copterlab.airframe import load_airframe
-    from copterlab.sim.flight import fly_mission
-    from copterlab.sim.sweep import evaluate_samples, parameter_paths, sample_flight
+    from copterlab.sim.flights.flight import fly_mission
+    from copterlab.sim.loop.paths import parameter_paths
+    from copterlab.sim.studies.run import evaluate_samples
+    from copterlab.sim.studies.sweep import sample_flight
 
     base = load_airframe(NOMINAL_STUDY.airframe)
     vals, wseed = sample_values(NOMINAL_STUDY, 0, parameter_paths(base))
@@ -207,8 +209,10 @@ def test_retune_redesigns_the_controller_on_the_sample() -> None:
     import dataclasses
 
     from copterlab.airframe import load_airframe
-    from copterlab.sim.flight import fly_mission
-    from copterlab.sim.sweep import evaluate_samples, parameter_paths, sample_flight
+    from copterlab.sim.flights.flight import fly_mission
+    from copterlab.sim.loop.paths import parameter_paths
+    from copterlab.sim.studies.run import evaluate_samples
+    from copterlab.sim.studies.sweep import sample_flight
 
     study = dataclasses.replace(NOMINAL_STUDY, retune=True)
     base = load_airframe(study.airframe)
@@ -252,7 +256,7 @@ def test_replay_reproduces_the_row(tmp_path: Path, retune: bool) -> None:
 def test_a_study_folder_from_before_the_retune_flag_replays_re_tuned(tmp_path: Path) -> None:
     """study.json files written before --retune existed were flown with the controller
     redesigned on each sample; their replay must fly them that way."""
-    from copterlab.sim.sweep import replay_values
+    from copterlab.sim.studies.sweep import replay_values
 
     d = json.loads(NOMINAL_STUDY.to_json())
     del d["retune"]

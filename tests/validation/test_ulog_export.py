@@ -246,7 +246,7 @@ def test_quad_and_a_servo_less_airframe_without_propulsion(tmp_path):
     from builders import make_tricopter
     from copterlab.airframe import load_airframe
     from copterlab.missions import mission_from_toml
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     m = mission_from_toml(MISSION, file="short.toml")
     quad = load_airframe("quad-x-f450")
@@ -273,7 +273,7 @@ def test_a_guard_stopped_run_exports_a_partial_ulog(tmp_path):
     from copterlab.airframe import load_airframe
     from copterlab.io import save_result
     from copterlab.missions import mission_from_toml
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     a = load_airframe("tricopter")
     f = fly_mission(a, mission_from_toml(MISSION, file="short.toml"), flyaway_distance_m=0.02)

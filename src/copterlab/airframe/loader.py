@@ -24,7 +24,6 @@ from copterlab.airframe.mass import COMPONENT_KINDS, mass_properties
 from copterlab.airframe.model import (
     DEFAULT_LIFT_SLOPE_PER_RAD,
     DEFAULT_ZERO_LIFT_DEG,
-    ZERO_LIFT_RANGE_DEG,
     Aero,
     Airframe,
     Battery,
@@ -44,7 +43,12 @@ from copterlab.airframe.model import (
     blade_element_constants,
     pitch_75_from_geometry,
 )
-from copterlab.airframe.validate import SERVO_NAME, check_propeller_table, validate_propulsion_parts
+from copterlab.airframe.validate import (
+    SERVO_NAME,
+    ZERO_LIFT_RANGE_DEG,
+    check_propeller_table,
+    validate_propulsion_parts,
+)
 from copterlab.errors import AirframeError
 from copterlab.tomltable import MISSING, TomlTable, read_named_or_path, type_name
 from copterlab.units import G0, INCH_TO_M, RHO_SEA_LEVEL, RPM_TO_RAD_S

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass, field
 
 from copterlab import logschema as ls
+from copterlab.airframe.validate import validate_airframe
 from copterlab.units import RHO_SEA_LEVEL, RPM_TO_RAD_S
 
 Vec3 = tuple[float, float, float]
@@ -135,8 +136,7 @@ DEFAULT_LIFT_SLOPE_PER_RAD = 5.73
 # the 2–4 % camber of small-propeller sections, Clark-Y- and Eppler-like, gives −2.3° to
 # −4.6°; Abbott & von Doenhoff, Theory of Wing Sections, tabulate −2° to −4° for such
 # sections). A flat plate or symmetric section has 0.
-DEFAULT_ZERO_LIFT_DEG = -3.0
-ZERO_LIFT_RANGE_DEG = (-10.0, 5.0)
+DEFAULT_ZERO_LIFT_DEG = -3.0  # inside validate.ZERO_LIFT_RANGE_DEG
 
 
 def pitch_75_from_geometry(pitch_m: float, diameter_m: float) -> float:
@@ -231,8 +231,6 @@ class Airframe:
 
     def __post_init__(self) -> None:
         # Validated at construction (DESIGN.md), so dataclasses.replace re-checks too.
-        from copterlab.airframe.validate import validate_airframe
-
         validate_airframe(self)
 
     @property
@@ -325,8 +323,6 @@ class Motor:
     max_speed_rpm: float | None = None
     name: str = ""
 
-
-ESC_PWM_MODES = ("synchronous", "diode")
 
 
 @dataclass(frozen=True)

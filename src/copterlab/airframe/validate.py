@@ -16,12 +16,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from copterlab.airframe.model import ESC_PWM_MODES, ZERO_LIFT_RANGE_DEG
 from copterlab.errors import AirframeError
 from copterlab.units import mah_to_coulomb
 
 if TYPE_CHECKING:
     from copterlab.airframe.model import Airframe, PropellerTable, Propulsion
+
+# The rules' own bounds. model.py imports this module (every Airframe is validated at
+# construction); this module reads the model's classes only for type checking, so the
+# two form no import cycle.
+ZERO_LIFT_RANGE_DEG = (-10.0, 5.0)  # a blade section's zero-lift angle of attack (deg)
+ESC_PWM_MODES = ("synchronous", "diode")
 
 # Relative tolerance of the inertia symmetry and triangle-inequality checks: a
 # planar body sits exactly on the triangle's edge (I_zz = I_xx + I_yy).

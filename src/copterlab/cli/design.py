@@ -175,7 +175,7 @@ def step_cmd(
     """Closed-loop step response, nonlinear and linear."""
 
     def body() -> int:
-        from copterlab.sim.analysis import LINEAR_AXES
+        from copterlab.sim.analyses.analysis import LINEAR_AXES
         from copterlab.tasks.design import step
 
         # metres for the linear axes, degrees (here) or radians (the library) for the others

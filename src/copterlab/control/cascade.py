@@ -153,7 +153,7 @@ def _opened(C: np.ndarray, cs: np.ndarray, point: int, value: float) -> float:
 def rate_wrench(x: np.ndarray, oc0: float, oc1: float, oc2: float, thrust: float,
                  C: np.ndarray, cs: np.ndarray, wrench: np.ndarray) -> None:
     """Rate PID → body torques (with ``ω × Iω``); writes (thrust, torques) to ``wrench``
-    (``WR_*`` of :mod:`copterlab.sim.layout`: thrust along −z_b in N, torques in N·m)."""
+    (``WR_*`` of :mod:`copterlab.sim.loop.layout`: thrust along −z_b in N, torques in N·m)."""
     I = C_INERTIA
     wx, wy, wz = x[IDX_OMEGA], x[IDX_OMEGA + 1], x[IDX_OMEGA + 2]
     po = C_PID + 3 * PID_SIZE

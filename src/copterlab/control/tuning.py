@@ -3,7 +3,7 @@
 From a loop's ultimate gain Ku (the proportional gain at which it starts to
 oscillate) and the period Tu of that oscillation, the classic rules give
 kp = a·Ku, Ti = b·Tu, Td = c·Tu. Finding Ku and Tu needs the closed loop flown,
-which is the simulator's job (:func:`copterlab.sim.tuning.tune_zn`, layer 8): this
+which is the simulator's job (:func:`copterlab.sim.analyses.tuning.tune_zn`, layer 8): this
 layer holds only the rules.
 """
 

@@ -3,7 +3,7 @@
 :func:`fly_policy` flies one episode of a :class:`copterlab.envs.single.CopterEnv`
 with a policy (observation → action), logs the true state and the held reference at
 every agent step, and evaluates the task's mission requirements on that log with the
-function that judges ``fly_mission`` (:func:`copterlab.sim.flight.mission_outcome`):
+function that judges ``fly_mission`` (:func:`copterlab.sim.flights.flight.mission_outcome`):
 hover altitude error, cross-track and yaw errors, touchdown speed, landing drift, tilt.
 :func:`evaluation_env` builds the environment that flies the whole mission;
 :func:`attitude_pd_policy` is a hand-written baseline to compare a learned policy with.
@@ -20,8 +20,8 @@ import numpy as np
 from copterlab.envs.single import CopterEnv
 from copterlab.envs.task import make_task, mission_episode_s
 from copterlab.errors import InputError
-from copterlab.sim.flight import loop_exit_status, mission_outcome
-from copterlab.sim.layout import EV_SIZE, GR_SIZE, L_EV, L_GR
+from copterlab.sim.flights.flight import loop_exit_status, mission_outcome
+from copterlab.sim.loop.layout import EV_SIZE, GR_SIZE, L_EV, L_GR
 
 
 @dataclass

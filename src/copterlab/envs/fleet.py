@@ -1,12 +1,12 @@
 """N vehicles of one task, stepped by one compiled call (layer 9).
 
 A :class:`Fleet` holds every vehicle's packed arrays as ``[vehicle, slot]`` rows (a
-vehicle's row is contiguous): its bundle (:mod:`copterlab.sim.layout`), plant,
+vehicle's row is contiguous): its bundle (:mod:`copterlab.sim.loop.layout`), plant,
 controller and wind parameters, patched per episode by the domain randomisation
-(:func:`copterlab.sim.batch.patch_vehicle`, the batch's own patcher). One agent step
+(:func:`copterlab.sim.loop.batch.patch_vehicle`, the batch's own patcher). One agent step
 writes each vehicle's command into its controller state
 (:mod:`copterlab.control.command`) and flies ``steps_per_action`` physics steps of
-every vehicle with :func:`copterlab.sim.stages.run_steps` — the stages a single run
+every vehicle with :func:`copterlab.sim.loop.stages.run_steps` — the stages a single run
 and a batch fly — in parallel over the cores (:func:`fly`, the one caller of the loop).
 The single environment is a fleet of one, so a vector vehicle equals the single
 environment with the same seed and actions bit for bit.
@@ -27,8 +27,8 @@ from copterlab.estimation.layout import EO_SIZE, XE_SIZE
 from copterlab.missions.reference import reference_at
 from copterlab.missions.wind import W_SEED
 from copterlab.sensors.pack import SP_NR, SP_SEED, Y_BASE_SIZE
-from copterlab.sim.batch import patch_vehicle, patched_loop_options
-from copterlab.sim.layout import (
+from copterlab.sim.loop.batch import patch_vehicle, patched_loop_options
+from copterlab.sim.loop.layout import (
     EV_TOUCHDOWN,
     EV_VZ_TOUCHDOWN,
     GR_KIND,
@@ -45,14 +45,14 @@ from copterlab.sim.layout import (
     STATUS_LANDED,
     STATUS_NONFINITE,
 )
-from copterlab.sim.loopargs import FleetArgs, build, loop_args
-from copterlab.sim.stages import (
+from copterlab.sim.loop.loopargs import FleetArgs, build, loop_args
+from copterlab.sim.loop.stages import (
     init_bundle,
     init_sensing,
     run_steps,
     sensing_parts,
 )
-from copterlab.sim.sweep import draw_spec
+from copterlab.sim.studies.sweep import draw_spec
 from copterlab.units import mah_to_coulomb
 
 # Below this many vehicles an agent step (tens of µs a vehicle) is too short for the
@@ -66,15 +66,15 @@ PARALLEL_MIN_VEHICLES = 256
 def _fly_kernel(A, active, n_steps, SP=None, EP=None, XEL=None, YL=None, lqr=None,
                 command=None, gusts=None, metrics=None):
     """``n_steps`` physics steps of every ``active`` vehicle (rows of the
-    ``[vehicle, slot]`` arrays of ``A``, :class:`copterlab.sim.loopargs.FleetArgs`), from
+    ``[vehicle, slot]`` arrays of ``A``, :class:`copterlab.sim.loop.loopargs.FleetArgs`), from
     its own step counter ``A.k[i]``, in parallel, each vehicle's arrays the
-    :class:`~copterlab.sim.loopargs.LoopArgs` a single run passes; nothing is logged
+    :class:`~copterlab.sim.loop.loopargs.LoopArgs` a single run passes; nothing is logged
     (the zero-row log arrays are shared and never written). With a board, each
     vehicle's sensor suite (rows of ``SP``) and the shared estimator ``EP``: the loop's
     sensor and estimator stages run and the inner loops read the estimate (without one
     numba prunes the branch, and the stages, from the compiled kernel). ``lqr``/
     ``command``/``gusts``/``metrics``: run_steps' compile-time options
-    (:func:`copterlab.sim.stages.loop_options` of the fleet's controllers, winds and loop
+    (:func:`copterlab.sim.loop.stages.loop_options` of the fleet's controllers, winds and loop
     configuration)."""
     B, L, Q, P, Pw, C, Rp, E, W, G = A.B, A.L, A.Q, A.P, A.Pw, A.C, A.Rp, A.E, A.W, A.G
     k, work, X, U, REF, FL, T = A.k, A.work, A.X, A.U, A.REF, A.FLAGS, A.T
@@ -194,7 +194,7 @@ class Fleet:
     # --- one agent step -------------------------------------------------------------------
     def args(self) -> FleetArgs:
         """The fleet's arrays as the loop kernel's one bundle
-        (:func:`copterlab.sim.loopargs.build`), built at the first step and kept: the
+        (:func:`copterlab.sim.loop.loopargs.build`), built at the first step and kept: the
         arrays are the fleet's own and never replaced, only written in place (a build
         checks every field, tens of µs, too much for every agent step)."""
         if self._args is None:

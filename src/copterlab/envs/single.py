@@ -38,7 +38,7 @@ class CopterEnv(gym.Env[np.ndarray, np.ndarray]):
     a runtime guard tripped (fly-away, flip, crash, rotor over-speed), the state stopped
     being finite, or the vehicle landed (1 s after touchdown); truncated: ``episode_s``
     reached. Info: ``time_s``, ``status`` and ``guard`` (the loop's ``STATUS_*`` and
-    ``GUARD_*`` codes of :mod:`copterlab.sim.layout`) and ``touchdown_speed_m_s``.
+    ``GUARD_*`` codes of :mod:`copterlab.sim.loop.layout`) and ``touchdown_speed_m_s``.
     """
 
     metadata: dict[str, Any] = {"render_modes": []}

@@ -1,7 +1,7 @@
 """The learning tasks: what is flown, what the agent commands, sees and earns (layer 9).
 
 :func:`make_task` validates every argument of an environment and builds its
-:class:`Task`: the mission run (:func:`copterlab.sim.flight.mission_run`, the same
+:class:`Task`: the mission run (:func:`copterlab.sim.flights.flight.mission_run`, the same
 set-up ``fly_mission`` flies) with the command controller of the action mode
 (:mod:`copterlab.control.command`), the action mapping, the observation scales, the
 reward constants and the domain-randomisation table. Pure numpy: the gymnasium
@@ -47,9 +47,9 @@ from copterlab.errors import CopterlabError, InputError
 from copterlab.frames import quat_to_rotmat_scalar
 from copterlab.integrate import DEFAULT_DT
 from copterlab.jit import kernel
-from copterlab.sim.flight import MissionRun, mission_run, resting_altitude
-from copterlab.sim.layout import GuardLimits
-from copterlab.sim.paths import OP_ADD, OP_SCALE, TGT_C, TGT_P, TGT_W, patch_table
+from copterlab.sim.flights.flight import MissionRun, mission_run, resting_altitude
+from copterlab.sim.loop.layout import GuardLimits
+from copterlab.sim.loop.paths import OP_ADD, OP_SCALE, TGT_C, TGT_P, TGT_W, patch_table
 from copterlab.units import G0
 
 TASKS = ("hover", "waypoints", "land")
@@ -93,7 +93,7 @@ class Task:
     ground_alt_m: float
     touchdown_max_m_s: float | None
     randomize: tuple[tuple[str, tuple[str, float, float], float], ...]  # name, SPEC, base
-    ov_tgt: np.ndarray  # the patch table of the randomised names (copterlab.sim.batch)
+    ov_tgt: np.ndarray  # the patch table of the randomised names (copterlab.sim.loop.batch)
     ov_idx: np.ndarray
     ov_op: np.ndarray
     ov_col: np.ndarray
@@ -160,10 +160,10 @@ def _airframe(airframe) -> Airframe:
 
 def check_sensors(sensors):
     """The observation source of ``sensors``: None for ``"ideal"`` (observe the true
-    state), else the board (:func:`copterlab.sim.sensing.resolve_sensing`, the profile's
+    state), else the board (:func:`copterlab.sim.loop.sensing.resolve_sensing`, the profile's
     default estimator) whose estimate the agent and the inner loops read. An unknown
     profile or a bad file: one InputError naming ``sensors``."""
-    from copterlab.sim.sensing import resolve_sensing
+    from copterlab.sim.loop.sensing import resolve_sensing
 
     if sensors == "ideal":
         return None
@@ -208,8 +208,8 @@ def task_mission(task: str):
 
 def _randomize(randomize, af: Airframe, run: MissionRun) -> tuple:
     """The randomisation entries (name, parsed SPEC, nominal) and their patch table."""
-    from copterlab.sim.paths import parameter_paths
-    from copterlab.sim.sweep import parse_spec
+    from copterlab.sim.loop.paths import parameter_paths
+    from copterlab.sim.studies.sweep import parse_spec
 
     if randomize is None:
         randomize = {}
@@ -227,7 +227,7 @@ def _randomize(randomize, af: Airframe, run: MissionRun) -> tuple:
             close = difflib.get_close_matches(str(name), list(table), n=3, cutoff=0.5)
             hint = f" (did you mean {', '.join(close)}?)" if close else ""
             raise InputError(f"randomize: unknown parameter {name!r} for {af.name}{hint}; "
-                             "see copterlab.sim.batch.override_names")
+                             "see copterlab.sim.loop.batch.override_names")
         parsed = parse_spec(spec, repr(name), option="randomize")
         ents, rule = table[name]
         t0, k0, o0 = ents[0]
@@ -303,7 +303,7 @@ def make_task(task: str, *, airframe="tricopter", sensors: str = "ideal", wind=N
     WindSpec (None: the mission's); ``dt_control``: the agent's step (s), a whole number
     of controller samples; ``episode_s``: truncation time (None: the task's default);
     ``action``: one of :data:`ACTIONS`; ``randomize``: parameter name → Monte Carlo SPEC
-    drawn at every reset (the names of :func:`copterlab.sim.batch.override_names`
+    drawn at every reset (the names of :func:`copterlab.sim.loop.batch.override_names`
     except ``wind.seed``; the turbulence seed is drawn every episode anyway); ``dt``:
     the physics step (s). Every error is one InputError naming the argument."""
     from copterlab.control.config import controller_dt, load_gains
@@ -329,7 +329,7 @@ def make_task(task: str, *, airframe="tricopter", sensors: str = "ideal", wind=N
     mission = task_mission(task)
     spec = _wind(wind, mission)
     if sensing is not None:
-        from copterlab.sim.sensing import check_mission_sensors
+        from copterlab.sim.loop.sensing import check_mission_sensors
 
         check_mission_sensors(sensing, mission.name, argument="sensors:")
     ctrl = build_command_controller(af, action, dt=dt, gains=gains)

@@ -22,7 +22,8 @@ from copterlab.aero import (
     bem_axial,
     bem_loads,
 )
-from copterlab.airframe.model import ZERO_LIFT_RANGE_DEG, Airframe
+from copterlab.airframe.model import Airframe
+from copterlab.airframe.validate import ZERO_LIFT_RANGE_DEG
 from copterlab.dynamics import (
     P_DRAG_LIN,
     P_DRAG_QUAD,

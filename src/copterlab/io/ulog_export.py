@@ -217,7 +217,7 @@ def _thrust_fraction(run: _Run) -> np.ndarray:
 def _contact(run: _Run) -> np.ndarray:
     if run.has("gear_penetration_m"):
         return run.col("gear_penetration_m") > 0.0
-    from copterlab.sim.closed_loop import resting_altitude
+    from copterlab.sim.loop.closed_loop import resting_altitude
 
     return -run.col("pos_d_m") <= resting_altitude(run.airframe) + 1e-6
 

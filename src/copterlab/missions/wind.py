@@ -76,7 +76,7 @@ def wind_is_steady(W: np.ndarray) -> bool:
     (one vehicle's, or a ``[slot, vehicle]`` array: for every vehicle): no gust (its
     duration not > 0) and no turbulence (both intensities ≤ 0) — the tests
     ``wind_step`` makes. The closed loop then leaves ``wind_step`` out of its compiled
-    code (:func:`copterlab.sim.stages.plant_stage`'s ``gusts``)."""
+    code (:func:`copterlab.sim.loop.stages.plant_stage`'s ``gusts``)."""
     W = np.asarray(W, dtype=float)
     return bool(np.all(~(W[W_GUST_DUR] > 0.0)) and np.all(W[W_SIGMA_H] <= 0.0)
                 and np.all(W[W_SIGMA_V] <= 0.0))

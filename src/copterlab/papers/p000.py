@@ -41,7 +41,7 @@ from copterlab.papers.claims import Claim
 from copterlab.papers.figs import pyplot, save
 from copterlab.papers.sources import PAPERS
 from copterlab.sim import simulate_open_loop
-from copterlab.sim.flight import ground_start_state
+from copterlab.sim.loop.start import ground_start_state
 from copterlab.trim import hover_trim
 from copterlab.units import G0
 

@@ -41,8 +41,8 @@ from copterlab.missions import load_mission
 from copterlab.papers.claims import Claim, within
 from copterlab.papers.figs import pyplot, save
 from copterlab.papers.sources import PAPERS
-from copterlab.sim.endurance import endurance_flight
-from copterlab.sim.flight import fly_mission
+from copterlab.sim.flights.endurance import endurance_flight
+from copterlab.sim.flights.flight import fly_mission
 from copterlab.trim import hover_trim
 from copterlab.units import G0, RPM_TO_RAD_S, SPEED_OF_SOUND
 

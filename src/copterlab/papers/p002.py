@@ -24,7 +24,7 @@ from copterlab.linearize import linearize
 from copterlab.papers.claims import Claim, within
 from copterlab.papers.figs import pyplot, save
 from copterlab.papers.sources import PAPERS
-from copterlab.sim.step import step_response
+from copterlab.sim.analyses.step import step_response
 from copterlab.trim import hover_trim
 from copterlab.units import G0
 

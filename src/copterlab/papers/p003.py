@@ -26,7 +26,7 @@ from copterlab.papers.claims import Claim, within
 from copterlab.papers.figs import pyplot, save
 from copterlab.papers.sources import PAPERS
 from copterlab.sim import build_controller, simulate_closed_loop
-from copterlab.sim.flight import fly_mission
+from copterlab.sim.flights.flight import fly_mission
 from copterlab.trim import hover_trim
 
 ID = "003"

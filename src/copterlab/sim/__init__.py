@@ -1,7 +1,7 @@
 """Simulation (layer 8): open and closed loop runs, results, closed-loop analyses."""
 
 from copterlab.control.registry import Controller, build_controller
-from copterlab.sim.closed_loop import (
+from copterlab.sim.loop.closed_loop import (
     LoopOutput,
     LoopSetup,
     closed_loop_run,
@@ -9,7 +9,7 @@ from copterlab.sim.closed_loop import (
     new_bundle,
     simulate_closed_loop,
 )
-from copterlab.sim.core import (
+from copterlab.sim.loop.core import (
     SimResult,
     check_run_args,
     electrical_columns,

@@ -9,10 +9,10 @@ import time
 import numpy as np
 
 from copterlab.errors import InputError
-from copterlab.sim.batch import batch_kernel, plan_batch, run_plan, vehicle_arrays
-from copterlab.sim.closed_loop import closed_loop_run, new_bundle
-from copterlab.sim.layout import Q_SUMMARY, STATUS_NAMES
-from copterlab.sim.stages import run_steps
+from copterlab.sim.loop.batch import batch_kernel, plan_batch, run_plan, vehicle_arrays
+from copterlab.sim.loop.closed_loop import closed_loop_run, new_bundle
+from copterlab.sim.loop.layout import Q_SUMMARY, STATUS_NAMES
+from copterlab.sim.loop.stages import run_steps
 
 
 def machine_info() -> dict:
@@ -57,19 +57,19 @@ def run_benchmark(*, airframe: str = "tricopter", mission: str = "hover", n_batc
     best of ``repeat`` runs; ``compile_s`` is the time of the first call of each kernel
     (a compile, or a load from numba's cache: ``compiled`` says which). ``sensors``/
     ``estimator``: every vehicle flies that board
-    (:func:`copterlab.sim.sensing.resolve_sensing`; the batch's sensor seeds 0 … n−1).
+    (:func:`copterlab.sim.loop.sensing.resolve_sensing`; the batch's sensor seeds 0 … n−1).
     """
     from copterlab.airframe import load_airframe
 
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
         raise InputError(f"--repeat: must be >= 1, got {repeat!r}")
-    from copterlab.sim.sensing import resolve_sensing
+    from copterlab.sim.loop.sensing import resolve_sensing
 
     sensing = resolve_sensing(sensors, estimator)
     a = load_airframe(airframe)
     rng = np.random.default_rng(20251213)
     if isinstance(n_batch, int) and not isinstance(n_batch, bool) and n_batch > 0:
-        from copterlab.sim.batch import _fmt_bytes, available_memory_bytes
+        from copterlab.sim.loop.batch import _fmt_bytes, available_memory_bytes
 
         # the two drawn parameters alone, before plan_batch checks the batch's whole need
         need, avail = 16 * n_batch, available_memory_bytes()
@@ -163,8 +163,9 @@ def study_benchmark(*, n: int = 200, airframe: str = "tricopter", mission: str =
     through the per-sample path (one ``fly_mission`` a sample), and the batch kernel
     alone on the same samples' stacked arrays (setup and requirement checks left out).
     Returns samples per second of each and their ratios."""
-    from copterlab.sim.study_batch import _plan, evaluate_samples_batched
-    from copterlab.sim.sweep import Study, evaluate_samples
+    from copterlab.sim.studies.run import evaluate_samples
+    from copterlab.sim.studies.study_batch import _plan, evaluate_samples_batched
+    from copterlab.sim.studies.sweep import Study
 
     study = Study(airframe=airframe, mission=mission, wind=wind, seed=2026, n=n,
                   vary=(("mass_kg", "±10%"),))
@@ -179,8 +180,9 @@ def study_benchmark(*, n: int = 200, airframe: str = "tricopter", mission: str =
     # the kernel alone: the same samples' setups, stacked, flown once more
     from copterlab.airframe import load_airframe
     from copterlab.missions import load_mission
-    from copterlab.sim.flight import mission_run
-    from copterlab.sim.sweep import parameter_paths, sample_flight, sample_values
+    from copterlab.sim.flights.flight import mission_run
+    from copterlab.sim.loop.paths import parameter_paths
+    from copterlab.sim.studies.sweep import sample_flight, sample_values
 
     base = load_airframe(airframe)
     m = load_mission(mission)

@@ -164,7 +164,7 @@ def write_run(vehicle: SitlVehicle, session: Session, out: Path, *,
 
     from copterlab.io import failed_artifacts, save_result, stage, write_artifacts
     from copterlab.io.rundir import dumps_json
-    from copterlab.sim.core import SimResult
+    from copterlab.sim.loop.core import SimResult
 
     a = vehicle.airframe
     flights = vehicle.flights()

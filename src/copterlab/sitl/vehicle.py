@@ -60,7 +60,7 @@ from copterlab.sensors.pack import (
     Y_GYRO,
     Y_RANGE,
 )
-from copterlab.sim.stages import is_finite
+from copterlab.sim.loop.stages import is_finite
 from copterlab.sitl.mapping import (
     KIND_SERVO,
     M_CHANNEL,
@@ -312,7 +312,7 @@ class Flight:
 def ground_state(airframe: Airframe, servo_angles) -> np.ndarray:
     """Level on the landing gear (static sink included), rotors stopped, the servos at
     ``servo_angles``, a full battery."""
-    from copterlab.sim.closed_loop import resting_altitude
+    from copterlab.sim.loop.closed_loop import resting_altitude
 
     x = np.zeros(airframe.n_states)
     x[IDX_QUAT] = 1.0

@@ -72,7 +72,7 @@ def bench(*, airframe: str = "tricopter", n_batch: int = 10_000,
     it failed)."""
     from copterlab.errors import InputError
     from copterlab.sim.bench import run_benchmark, study_benchmark
-    from copterlab.sim.sweep import check_study_size
+    from copterlab.sim.studies.sweep import check_study_size
 
     if studies and (isinstance(study_samples, bool) or study_samples < 2):
         raise InputError(f"--study-samples: must be >= 2, got {study_samples}")

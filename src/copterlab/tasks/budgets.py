@@ -48,7 +48,7 @@ def endurance(*, airframe: str, policy: str = "land", reserve: float | None = No
     from copterlab.airframe import load_airframe
     from copterlab.errors import InputError
     from copterlab.io import check_writable_parent, prepare_out, save_result, stage
-    from copterlab.sim.endurance import endurance_flight
+    from copterlab.sim.flights.endurance import endurance_flight
 
     if policy not in ENDURANCE_POLICIES:
         raise InputError(f"--policy: must be land or throttle_cut, got {policy!r}")

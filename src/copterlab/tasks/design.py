@@ -50,7 +50,7 @@ def linear_model(*, airframe: str, outputs: list[str], inputs: str = "actuators"
     """Hover linearization with ``outputs`` (names of :func:`available_outputs`) and
     ``inputs`` (actuators or wrench): A, B, C, D, controllability and observability,
     transfer functions, and the agreement of two Jacobian stencils. ``sensors``: a
-    board (:func:`copterlab.sim.sensing.resolve_sensing`) — the report adds its sensor
+    board (:func:`copterlab.sim.loop.sensing.resolve_sensing`) — the report adds its sensor
     chain (delay, phase at :data:`CHAIN_FREQS_RAD_S`) and ``measured``, the model as
     the board's estimate sees it (:meth:`copterlab.linearize.LinearModel.measured`)."""
     from copterlab.airframe import load_airframe
@@ -61,7 +61,7 @@ def linear_model(*, airframe: str, outputs: list[str], inputs: str = "actuators"
     if inputs not in INPUT_KINDS:
         raise InputError(f"--inputs: must be one of {', '.join(INPUT_KINDS)}, "
                          f"got {inputs!r}")
-    from copterlab.sim.sensing import resolve_sensing
+    from copterlab.sim.loop.sensing import resolve_sensing
 
     sensing = resolve_sensing(sensors, None)  # an unknown profile fails before any work
     a = load_airframe(airframe)
@@ -94,7 +94,7 @@ def linear_model(*, airframe: str, outputs: list[str], inputs: str = "actuators"
 
         from copterlab.integrate import DEFAULT_DT
         from copterlab.linearize import sensor_chain_tf
-        from copterlab.sim.sensing import chain_delay_s
+        from copterlab.sim.loop.sensing import chain_delay_s
 
         SP, _ = sensing.pack(a, dt=DEFAULT_DT)
         measured = lm.measured(SP)
@@ -116,13 +116,13 @@ def step(*, axis: str, airframe: str = "tricopter", controller: str = "pid",
     """Closed-loop step of ``axis`` (SI ``size``: m or rad), nonlinear and linear, with
     the loop margins of the axis for pid; with ``out``, a folder with step.json and
     step.png; ``sensors``/``estimator`` the flight board the controller flies on
-    (:func:`copterlab.sim.sensing.resolve_sensing`). Returns (StepResponse, the --json
+    (:func:`copterlab.sim.loop.sensing.resolve_sensing`). Returns (StepResponse, the --json
     document)."""
     from copterlab.airframe import load_airframe
     from copterlab.io import check_writable_parent, dumps_json, prepare_out, stage
-    from copterlab.sim.analysis import check_axis
-    from copterlab.sim.sensing import resolve_sensing
-    from copterlab.sim.step import step_response
+    from copterlab.sim.analyses.analysis import check_axis
+    from copterlab.sim.analyses.step import step_response
+    from copterlab.sim.loop.sensing import resolve_sensing
 
     check_axis(axis)
     check_controller(controller)
@@ -147,7 +147,7 @@ def step(*, axis: str, airframe: str = "tricopter", controller: str = "pid",
     if sensing is not None:
         d["sensing"] = sensing.describe()
     if controller == "pid":
-        from copterlab.sim.margins import loop_margins, loops_of_axis
+        from copterlab.sim.analyses.margins import loop_margins, loops_of_axis
 
         d["margins"] = loop_margins(a, loops=loops_of_axis(axis), gains=g, sensing=sensing)
     if out is not None:
@@ -166,11 +166,11 @@ def tune(*, axis: str, airframe: str = "tricopter", method: str = "zn",
          crossover: float | None = None, phase_margin: float | None = None,
          out: Path | None = None, force: bool = False) -> dict:
     """Tuning of ``axis``, inside out: ``zn`` (Ziegler–Nichols on the nonlinear loop) or
-    ``loopshape`` (:func:`copterlab.sim.loopshape.tune_loopshape`: ``crossover`` rad/s and
+    ``loopshape`` (:func:`copterlab.sim.analyses.loopshape.tune_loopshape`: ``crossover`` rad/s and
     ``phase_margin`` degrees; ``out`` a gains file written with the designed gains)."""
     from copterlab.airframe import load_airframe
     from copterlab.errors import InputError
-    from copterlab.sim.analysis import check_axis
+    from copterlab.sim.analyses.analysis import check_axis
 
     if method not in ("zn", "loopshape"):
         raise InputError(f"--method: unknown method {method!r} (zn, loopshape)")
@@ -180,11 +180,11 @@ def tune(*, axis: str, airframe: str = "tricopter", method: str = "zn",
                         ("--out", out)):
             if v is not None:
                 raise InputError(f"{name}: only with --method loopshape")
-        from copterlab.sim.tuning import tune_zn
+        from copterlab.sim.analyses.tuning import tune_zn
 
         return tune_zn(load_airframe(airframe), axis)
     from copterlab.control.config import gains_to_toml, load_gains
-    from copterlab.sim.loopshape import check_request, tune_loopshape
+    from copterlab.sim.analyses.loopshape import check_request, tune_loopshape
 
     a = load_airframe(airframe)
     check_request(a, axis, crossover, phase_margin, load_gains(a).rate_hz)
@@ -211,12 +211,12 @@ def margins(*, airframe: str, gains: Path | None = None, sensors: str | None = N
             estimator: str | None = None) -> dict:
     """Stability margins of each cascade loop at hover, a loop at a time (``gains``: a
     gains file instead of the airframe's; ``sensors``/``estimator``: the board's filter
-    and delays in each loop, :func:`copterlab.sim.margins.loop_margins`):
+    and delays in each loop, :func:`copterlab.sim.analyses.margins.loop_margins`):
     {"airframe", "loops"}."""
     from copterlab.airframe import load_airframe
     from copterlab.control.config import load_gains
-    from copterlab.sim.margins import loop_margins
-    from copterlab.sim.sensing import resolve_sensing
+    from copterlab.sim.analyses.margins import loop_margins
+    from copterlab.sim.loop.sensing import resolve_sensing
 
     sensing = resolve_sensing(sensors, estimator)
     a = load_airframe(airframe)

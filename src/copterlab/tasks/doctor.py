@@ -182,7 +182,7 @@ def _warm_fly() -> None:
     the log's post-processing, on the default mission and airframe."""
     from copterlab.airframe import load_airframe
     from copterlab.missions import load_mission
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     fly_mission(load_airframe("tricopter"), load_mission("path"))
 
@@ -201,7 +201,7 @@ def _warm_simulate() -> None:
 def _warm_batch() -> None:
     """The parallel batch kernel of Monte Carlo studies, sweeps and ``simulate_batch``."""
     from copterlab.airframe import load_airframe
-    from copterlab.sim.batch import plan_batch, run_plan
+    from copterlab.sim.loop.batch import plan_batch, run_plan
 
     run_plan(plan_batch(load_airframe("tricopter"), "hover", n=2, duration_s=0.002))
 

@@ -162,7 +162,7 @@ def _replayed_sample(replay: str):
     study folder, set up by the same ``sample_flight`` the study flew it with."""
     from copterlab.errors import InputError
     from copterlab.missions import load_mission
-    from copterlab.sim.sweep import replay_values, sample_flight
+    from copterlab.sim.studies.sweep import replay_values, sample_flight
 
     rdir, _, idx = replay.rpartition(":")
     if not rdir or not idx.isdigit():
@@ -189,7 +189,7 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
     turbulence seed; ``gains`` a cascade gains file (pid) instead of the airframe's;
     ``replay`` ("STUDY_DIR:INDEX") flies one sample of a Monte Carlo or sweep again
     instead. ``sensors``/``estimator``: the flight board
-    (:func:`copterlab.sim.sensing.resolve_sensing`), its noise from ``sensor_seed``
+    (:func:`copterlab.sim.loop.sensing.resolve_sensing`), its noise from ``sensor_seed``
     (default: ``seed``, else 0); ``log_sensors`` also writes every sensor sample, one
     Parquet file a sensor (``sensors/<sensor>.parquet``). ``progress(done_s, total_s,
     label)`` follows the flight.
@@ -200,8 +200,8 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
     from copterlab.airframe import load_airframe
     from copterlab.io import check_writable_parent, prepare_out, save_result, stage
     from copterlab.missions import load_mission, parse_wind_spec
-    from copterlab.sim.preflight import check_flight
-    from copterlab.sim.sensing import resolve_sensing
+    from copterlab.sim.flights.preflight import check_flight
+    from copterlab.sim.loop.sensing import resolve_sensing
     from copterlab.tasks.design import check_controller
 
     check_controller(controller)
@@ -241,14 +241,14 @@ def fly(*, mission: str = "path", airframe: str = "tricopter", controller: str =
     if sensor_seed is None:
         sensor_seed = 0 if seed is None else int(seed)
     if sensing is not None:
-        from copterlab.sim.sensing import check_seed
+        from copterlab.sim.loop.sensing import check_seed
 
         check_seed(sensor_seed)
     run_dir = out if out is not None else Path("runs") / (
         f"{m.name}-{a.name}-{_time.strftime('%Y%m%d-%H%M%S')}")
     prepare_out(run_dir, force)
     check_writable_parent(run_dir, kind="folder")
-    from copterlab.sim.flight import fly_mission
+    from copterlab.sim.flights.flight import fly_mission
 
     with compile_aware_progress(progress, f"flying {m.name} on {a.name}") as step:
         flight = fly_mission(a, m, controller=ctrl_kind, wind=w, gains=gains,

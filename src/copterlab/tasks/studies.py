@@ -10,7 +10,7 @@ from pathlib import Path
 def run_study_folder(*, study, kind: str, out: Path | None = None, chunk: int = 25,
                      resume: bool = False, scheduler: str | None = None,
                      progress: Callable[[int, int], None] | None = None) -> dict:
-    """Run (or resume) ``study`` (a :class:`copterlab.sim.sweep.Study`) into ``out``
+    """Run (or resume) ``study`` (a :class:`copterlab.sim.studies.sweep.Study`) into ``out``
     (default runs/<kind>-<mission>-<airframe>-<timestamp>), draw its figures (when
     matplotlib is there) and write its summary.json; returns the summary.
 
@@ -19,7 +19,8 @@ def run_study_folder(*, study, kind: str, out: Path | None = None, chunk: int = 
     import time as _time
 
     from copterlab.io import ARTIFACT_OK, check_writable_parent, write_artifacts, write_summary
-    from copterlab.sim.sweep import check_study, run_study
+    from copterlab.sim.studies.run import run_study
+    from copterlab.sim.studies.sweep import check_study
 
     check_study(study)
     out_dir = out if out is not None else Path("runs") / (
@@ -57,9 +58,9 @@ def montecarlo(*, mission: str, airframe: str = "tricopter", n: int = 100,
     """Monte Carlo over parameter variations (``vary``: KEY=SPEC items); ``retune``
     redesigns the controller on each sample's airframe (default: the nominal one's);
     ``sensors``/``estimator`` the flight board, each sample's sensor noise seeded from
-    its own seed (:func:`copterlab.sim.sweep.sensor_seed_of`).
+    its own seed (:func:`copterlab.sim.studies.sweep.sensor_seed_of`).
     Returns (the Study, its summary)."""
-    from copterlab.sim.sweep import Study, parse_vary
+    from copterlab.sim.studies.sweep import Study, parse_vary
 
     study = Study(airframe=airframe, mission=mission, controller=controller, wind=wind,
                   seed=seed, vary=parse_vary(vary or []), n=n, retune=retune,
@@ -77,7 +78,7 @@ def sweep(*, mission: str, airframe: str = "tricopter", grid: list[str] | None =
     """Full-factorial sweep (``grid``: KEY=a:b:n items); ``retune``, ``sensors`` and
     ``estimator`` as for :func:`montecarlo`. Returns (the Study, its summary)."""
     from copterlab.errors import InputError
-    from copterlab.sim.sweep import Study, parse_grid
+    from copterlab.sim.studies.sweep import Study, parse_grid
 
     g = parse_grid(grid or [])
     if not g:

@@ -4,7 +4,7 @@
 controller, reference, events, wind, guard limits and loop configuration), built in
 one place by :func:`loop_setup`. :func:`new_bundle` makes the vehicle's bundle and
 :func:`closed_loop_run` flies steps of it with the compiled stages of
-:mod:`copterlab.sim.stages`, returning a named :class:`LoopOutput`. A long run can be
+:mod:`copterlab.sim.loop.stages`, returning a named :class:`LoopOutput`. A long run can be
 flown in chunks (the bundle carries everything) with results identical to one piece.
 """
 
@@ -25,13 +25,13 @@ from copterlab.estimation.layout import EO_SIZE, XE_SIZE
 from copterlab.integrate import DEFAULT_DT
 from copterlab.missions.wind import pack_wind
 from copterlab.sensors.pack import SP_NR, Y_BASE_SIZE
-from copterlab.sim.core import (
+from copterlab.sim.loop.core import (
     SimResult,
     check_run_args,
     electrical_columns,
     vortex_ring_columns,
 )
-from copterlab.sim.layout import (
+from copterlab.sim.loop.layout import (
     E_CELLS,
     E_GROUND_ALT,
     E_H_SLOW,
@@ -59,15 +59,15 @@ from copterlab.sim.layout import (
     no_events,
     sensing_sizes,
 )
-from copterlab.sim.loopargs import loop_args
-from copterlab.sim.stages import init_bundle, init_sensing, loop_options, run_steps
+from copterlab.sim.loop.loopargs import loop_args
+from copterlab.sim.loop.stages import init_bundle, init_sensing, loop_options, run_steps
 
 GUARDS_OFF = GuardLimits(float("inf"), float("inf"), math.pi, float("inf"))
 
 
 @dataclass(frozen=True)
 class LoopSetup:
-    """The packed arrays of one vehicle's closed loop (see :mod:`copterlab.sim.layout`).
+    """The packed arrays of one vehicle's closed loop (see :mod:`copterlab.sim.loop.layout`).
 
     ``P`` plant (:func:`copterlab.dynamics.pack_params`), ``C`` controller, ``Rp``
     reference (:mod:`copterlab.missions.reference`), ``E`` events, ``W`` wind
@@ -93,7 +93,7 @@ class LoopSetup:
     @property
     def dt(self) -> float:
         """The physics step (s)."""
-        from copterlab.sim.layout import Q_DT
+        from copterlab.sim.loop.layout import Q_DT
 
         return float(self.Q[Q_DT])
 
@@ -110,7 +110,7 @@ def loop_setup(*, x0: np.ndarray, u0: np.ndarray, P: np.ndarray, ctrl: Controlle
                EP: np.ndarray | None = None) -> LoopSetup:
     """One vehicle's :class:`LoopSetup` from its packed parts; no events, calm air and
     no guards (:data:`GUARDS_OFF`) unless given. ``SP``/``EP`` (both or neither): the
-    sensor suite and the estimator the controller flies on (:mod:`copterlab.sim.sensing`
+    sensor suite and the estimator the controller flies on (:mod:`copterlab.sim.loop.sensing`
     packs them); None: the true state, the loop without its sensor stages."""
     if (SP is None) != (EP is None):
         raise InputError("loop_setup: a sensor suite SP needs an estimator EP and back")
@@ -149,7 +149,7 @@ class LoopOutput:
     flags: np.ndarray  # (n_rows,) saturation flags
     time_s: np.ndarray  # (n_rows,)
     n_logged: int
-    status: int  # STATUS_* of copterlab.sim.layout
+    status: int  # STATUS_* of copterlab.sim.loop.layout
     bundle: Bundle
     estimate: np.ndarray | None = None  # (n_rows, 13 + EO_SIZE) with sensors: xe | eo
     samples: np.ndarray | None = None  # (n_steps, y size): measurements, log_sensors only
@@ -291,7 +291,7 @@ def simulate_closed_loop(
     :class:`copterlab.missions.mission.WindSpec` (gusts, turbulence) on top of
     the constant ``wind_ned_m_s``. ``guards`` (default: off) stops the run at the
     first guard trip, which the metadata then names. ``sensing``
-    (:func:`copterlab.sim.sensing.resolve_sensing`; None: the true state) is the board
+    (:func:`copterlab.sim.loop.sensing.resolve_sensing`; None: the true state) is the board
     the controller flies on, its noise from ``sensor_seed``.
     Log columns add the reference (``ref_*``) and the allocation's
     saturation flags (``saturation_flags``: 1 thrust, 2 roll, 4 pitch, 8 yaw).
@@ -320,7 +320,7 @@ def simulate_closed_loop(
     extra[ls.SATURATION_FLAGS] = out.flags.astype(float)
     extra.update(vortex_ring_columns(airframe, out.states, P))
     if out.estimate is not None:
-        from copterlab.sim.sensing import estimate_columns
+        from copterlab.sim.loop.sensing import estimate_columns
 
         extra.update(estimate_columns(out.estimate))
     guard = (guards or GUARDS_OFF).describe(bundle.part("guard"), setup.rotor_speed_max())

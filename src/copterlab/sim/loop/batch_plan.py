@@ -1,7 +1,7 @@
 """A batch's plan (layer 8): its input validated, its memory estimated and checked, and
 its base arrays built, before anything is compiled or flown (:func:`plan_batch`,
 :class:`BatchPlan`); and one vehicle of a plan as a single run's arrays
-(:func:`vehicle_arrays`). :mod:`copterlab.sim.batch` flies a plan.
+(:func:`vehicle_arrays`). :mod:`copterlab.sim.loop.batch` flies a plan.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from copterlab.airframe.model import IDX_POS, Airframe
 from copterlab.control.registry import check_controller
 from copterlab.errors import InputError
 from copterlab.integrate import DEFAULT_DT
-from copterlab.sim.batch_patch import _col, patch_vehicle, patched_loop_options
-from copterlab.sim.closed_loop import LoopSetup
-from copterlab.sim.layout import (
+from copterlab.sim.loop.batch_patch import _col, patch_vehicle, patched_loop_options
+from copterlab.sim.loop.closed_loop import LoopSetup
+from copterlab.sim.loop.layout import (
     L_TOTAL,
     Q_DT,
     GuardLimits,
@@ -27,7 +27,8 @@ from copterlab.sim.layout import (
     no_events,
     sensing_sizes,
 )
-from copterlab.sim.paths import patch_table
+from copterlab.sim.loop.paths import patch_table
+from copterlab.sim.loop.start import ground_start_state, mission_events
 from copterlab.units import mah_to_coulomb
 
 
@@ -35,7 +36,7 @@ from copterlab.units import mah_to_coulomb
 class BatchPlan:
     """Everything a batch needs, validated, before anything is compiled or flown: the
     base packed arrays as ``[slot, vehicle]`` arrays (one column: shared by every
-    vehicle; :mod:`copterlab.sim.layout`) and the override table (``ov_val`` is
+    vehicle; :mod:`copterlab.sim.loop.layout`) and the override table (``ov_val`` is
     (n_columns, n))."""
 
     airframe: Airframe
@@ -147,7 +148,7 @@ def _validate(airframe: Airframe, n: object, overrides: dict | None, controller:
             extra = (" (control.* overrides need the pid controller)"
                      if str(name).startswith("control.") and controller != "pid" else "")
             raise InputError(f"overrides: unknown name {name!r} for {airframe.name}{hint}"
-                             f"{extra}; see copterlab.sim.batch.override_names")
+                             f"{extra}; see copterlab.sim.loop.batch.override_names")
         try:
             v = np.asarray(arr, dtype=float)
         except (TypeError, ValueError):
@@ -183,18 +184,18 @@ def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = 
     """Validate a batch and build its base arrays (the first half of :func:`simulate_batch`).
 
     ``mission``: a :class:`copterlab.missions.Mission` or a built-in mission name / TOML
-    path, flown as :func:`copterlab.sim.flight.fly_mission` flies it (from rest on the
+    path, flown as :func:`copterlab.sim.flights.flight.fly_mission` flies it (from rest on the
     gear, with its events and wind); or a packed reference array
     (:mod:`copterlab.missions.reference`, e.g. ``hold_reference``) flown from the hover
-    trim at 1 m as :func:`copterlab.sim.closed_loop.simulate_closed_loop` does, for
+    trim at 1 m as :func:`copterlab.sim.loop.closed_loop.simulate_closed_loop` does, for
     ``duration_s``. ``duration_s`` otherwise cuts a mission short.
-    ``sensing`` (:func:`copterlab.sim.sensing.resolve_sensing`; None: the true state):
+    ``sensing`` (:func:`copterlab.sim.loop.sensing.resolve_sensing`; None: the true state):
     every vehicle flies that board, vehicle ``i`` with the sensor noise of
     ``sensor_seeds[i]`` (default: ``i``).
     """
     n, names, values, table = _validate(airframe, n, overrides, controller)
     if sensing is not None:
-        from copterlab.sim.sensing import check_mission_sensors
+        from copterlab.sim.loop.sensing import check_mission_sensors
 
         if not isinstance(mission, np.ndarray):
             check_mission_sensors(sensing, getattr(mission, "name", str(mission)))
@@ -311,7 +312,6 @@ def _setup(airframe: Airframe, mission, *, controller: str, dt: float, wind,
         name = "reference"
     else:
         from copterlab.missions import compile_mission, load_mission
-        from copterlab.sim.flight import ground_start_state, mission_events
 
         m = load_mission(mission) if isinstance(mission, str) else mission
         x0 = ground_start_state(airframe, trim)

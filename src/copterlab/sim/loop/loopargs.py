@@ -3,12 +3,12 @@
 The compiled entry points take their arrays as one namedtuple each, built by
 :func:`build` (from Python) or :func:`loop_args` (from Python or compiled code):
 
-* :class:`LoopArgs` — one vehicle's loop (:func:`copterlab.sim.stages.run_steps`), the
-  type every caller passes: a single run (:mod:`copterlab.sim.closed_loop`), a batched
-  vehicle (:mod:`copterlab.sim.batch`) and a fleet's vehicle
+* :class:`LoopArgs` — one vehicle's loop (:func:`copterlab.sim.loop.stages.run_steps`), the
+  type every caller passes: a single run (:mod:`copterlab.sim.loop.closed_loop`), a batched
+  vehicle (:mod:`copterlab.sim.loop.batch`) and a fleet's vehicle
   (:mod:`copterlab.envs.fleet`, the Gymnasium environments);
 * :class:`BatchArgs` — a batch's ``[slot, vehicle]`` arrays
-  (:func:`copterlab.sim.batch.batch_kernel`);
+  (:func:`copterlab.sim.loop.batch.batch_kernel`);
 * :class:`FleetArgs` — a fleet's ``[vehicle, slot]`` rows
   (:func:`copterlab.envs.fleet._fly_kernel`).
 
@@ -34,7 +34,7 @@ What stays outside the bundles, as separate arguments: the scalars that change f
 call to the next (``k0``, ``n_steps``, ``log_every``, the batch's ``fix_inertia``), and
 the arguments numba prunes on. A flight board's ``SP``/``EP`` (and its logs
 ``XEL``/``YL``) are None without a board, and the compile-time options ``lqr``,
-``command``, ``gusts`` and ``metrics`` (:func:`copterlab.sim.stages.loop_options`) are
+``command``, ``gusts`` and ``metrics`` (:func:`copterlab.sim.loop.stages.loop_options`) are
 True or None: numba removes a branch ``if SP is not None`` (and the stages under it)
 only when the argument's *type* is None, which a field of a tuple cannot be without
 making one bundle type per combination. Kept apart, one bundle type serves every
@@ -76,11 +76,11 @@ FLEET_FIELDS = {
 FLEET_WRITTEN = frozenset({"B", "Pw", "k", "work", "X", "U", "REF", "FLAGS", "T"})
 
 LoopArgs = namedtuple("LoopArgs", tuple(LOOP_FIELDS))
-LoopArgs.__doc__ = ("One vehicle's arrays for :func:`copterlab.sim.stages.run_steps`: its "
+LoopArgs.__doc__ = ("One vehicle's arrays for :func:`copterlab.sim.loop.stages.run_steps`: its "
                     "bundle and layout, loop configuration, parameters and their wind copy, "
                     "controller, reference, events, wind, guards, RK4 scratch and logs.")
 BatchArgs = namedtuple("BatchArgs", tuple(BATCH_FIELDS))
-BatchArgs.__doc__ = "A batch's arrays for :func:`copterlab.sim.batch.batch_kernel`."
+BatchArgs.__doc__ = "A batch's arrays for :func:`copterlab.sim.loop.batch.batch_kernel`."
 FleetArgs = namedtuple("FleetArgs", tuple(FLEET_FIELDS))
 FleetArgs.__doc__ = "A fleet's arrays for :func:`copterlab.envs.fleet._fly_kernel`."
 _SPEC = {LoopArgs: (LOOP_FIELDS, LOOP_WRITTEN), BatchArgs: (BATCH_FIELDS, BATCH_WRITTEN),

@@ -3,10 +3,10 @@
 :func:`simulate_batch` flies ``n`` copies of one airframe on one mission, each
 with its own values for some parameters (``overrides``: name → array of length
 ``n``), in parallel over the cores (numba ``prange``). Every vehicle runs the
-same compiled stages as a single run (:func:`copterlab.sim.stages.run_steps`, which
+same compiled stages as a single run (:func:`copterlab.sim.loop.stages.run_steps`, which
 ``closed_loop_run`` also runs), on the base packed arrays patched with its
 values, so vehicle ``i`` equals the single run of :func:`vehicle_arrays` (``i``)
-bit for bit on the same machine. Summaries (``SM_*`` of :mod:`copterlab.sim.layout`)
+bit for bit on the same machine. Summaries (``SM_*`` of :mod:`copterlab.sim.loop.layout`)
 are folded in inside the loop; per-step histories are kept only when a decimated
 log is asked for (``log_every``).
 
@@ -36,7 +36,7 @@ vehicle otherwise stays the nominal one):
 ``wind.sigma_vertical_m_s``         wind must have turbulence for them to act)
 ==================================  ==================================================
 
-Names follow the dotted paths of :mod:`copterlab.sim.sweep` where the parameter is
+Names follow the dotted paths of :mod:`copterlab.sim.studies.sweep` where the parameter is
 the same; :func:`override_names` lists those valid for an airframe. As in a Monte
 Carlo study without ``--retune``, the controller is the one designed on the nominal
 airframe; every vehicle starts from the nominal airframe's rest state and hover trim
@@ -59,13 +59,13 @@ from copterlab.estimation.layout import EO_SIZE, XE_SIZE
 from copterlab.integrate import DEFAULT_DT
 from copterlab.logschema import CHARGE_USED
 from copterlab.sensors.pack import SP_NR, Y_BASE_SIZE
-from copterlab.sim.batch_patch import (  # noqa: F401  (re-exported: the batch's public names)
+from copterlab.sim.loop.batch_patch import (  # noqa: F401  (re-exported: the batch's public names)
     _col,
     override_names,
     patch_vehicle,
     patched_loop_options,
 )
-from copterlab.sim.batch_plan import (  # noqa: F401  (re-exported)
+from copterlab.sim.loop.batch_plan import (  # noqa: F401  (re-exported)
     BatchPlan,
     _fmt_bytes,
     available_memory_bytes,
@@ -74,7 +74,7 @@ from copterlab.sim.batch_plan import (  # noqa: F401  (re-exported)
     plan_loop_options,
     vehicle_arrays,
 )
-from copterlab.sim.layout import (
+from copterlab.sim.loop.layout import (
     EV_LATCHED,
     EV_T_LATCH,
     EV_T_TOUCHDOWN,
@@ -98,22 +98,22 @@ from copterlab.sim.layout import (
     STATUS_GUARD,
     STATUS_NAMES,
 )
-from copterlab.sim.loopargs import BatchArgs, build, loop_args
-from copterlab.sim.stages import init_bundle, init_sensing, run_steps
+from copterlab.sim.loop.loopargs import BatchArgs, build, loop_args
+from copterlab.sim.loop.stages import init_bundle, init_sensing, run_steps
 from copterlab.units import coulomb_to_mah
 
 
 @njit(cache=True)
 def _fly_vehicle(i, A, n_steps, log_every, fix_inertia, SP, EP, lqr, command, gusts, metrics):
-    """Vehicle ``i`` of the batch ``A`` (:class:`copterlab.sim.loopargs.BatchArgs`): its
+    """Vehicle ``i`` of the batch ``A`` (:class:`copterlab.sim.loop.loopargs.BatchArgs`): its
     own copies of every array (nothing written is shared between threads), patched, set
     up by the same init kernels as a single run and flown by the same stages
-    (:func:`copterlab.sim.stages.run_steps`, its arrays the same
-    :class:`~copterlab.sim.loopargs.LoopArgs` a single run passes); its final bundle is
+    (:func:`copterlab.sim.loop.stages.run_steps`, its arrays the same
+    :class:`~copterlab.sim.loop.loopargs.LoopArgs` a single run passes); its final bundle is
     column ``i`` of ``A.B_all``. ``SP``/``EP`` ([slot, vehicle]; None: no sensors): the
     sensor suites (a column each: per-vehicle seeds) and estimators. ``lqr``/``command``/
     ``gusts``/``metrics``: run_steps' compile-time options
-    (:func:`copterlab.sim.stages.loop_options`)."""
+    (:func:`copterlab.sim.loop.stages.loop_options`)."""
     L = A.L
     Pi = _col(A.P, i)
     Ci = _col(A.C, i)
@@ -169,7 +169,7 @@ def _fly_vehicle(i, A, n_steps, log_every, fix_inertia, SP, EP, lqr, command, gu
 @njit(cache=True, parallel=True)
 def batch_kernel(A, n_steps, log_every, fix_inertia, SP=None, EP=None, lqr=None,
                  command=None, gusts=None, metrics=None):
-    """Every vehicle of the batch ``A`` (:class:`copterlab.sim.loopargs.BatchArgs`,
+    """Every vehicle of the batch ``A`` (:class:`copterlab.sim.loop.loopargs.BatchArgs`,
     :func:`batch_args`), in parallel over the cores (``lqr``/``command``/``gusts``/
     ``metrics``: :func:`plan_loop_options`)."""
     n = A.B_all.shape[1]
@@ -200,11 +200,11 @@ class BatchResult:
     log_time_s: np.ndarray | None
     info: dict
     bundles: np.ndarray | None = None  # (bundle slots, n): every vehicle's final bundle
-    layout: np.ndarray | None = None  # the bundle layout (L_* of copterlab.sim.layout)
+    layout: np.ndarray | None = None  # the bundle layout (L_* of copterlab.sim.loop.layout)
     ref: np.ndarray | None = None  # (n, n_log, REF_SIZE) with run_plan(log_reference=True)
 
     def column(self, slot: int) -> np.ndarray:
-        """Summary slot ``slot`` (an ``SM_*`` index of copterlab.sim.layout) of every
+        """Summary slot ``slot`` (an ``SM_*`` index of copterlab.sim.loop.layout) of every
         vehicle, shape (n,): a view."""
         return self.summary[:, slot]
 
@@ -222,7 +222,7 @@ class BatchResult:
 
     def metrics(self) -> dict[str, np.ndarray]:
         """Named per-vehicle metrics."""
-        from copterlab.sim import layout as core
+        from copterlab.sim.loop import layout as core
 
         S = self.summary
         steps = S[:, core.SM_STEPS]
@@ -301,7 +301,7 @@ def simulate_batch(airframe: Airframe, mission, *, n: int,
     length ``n``; names in this module's docstring) — on ``mission``, in parallel.
 
     ``mission`` is a Mission, a built-in mission name or TOML path (flown from the
-    ground like :func:`copterlab.sim.flight.fly_mission`; ``duration_s`` cuts it short),
+    ground like :func:`copterlab.sim.flights.flight.fly_mission`; ``duration_s`` cuts it short),
     or a packed reference array flown from a 1 m hover for ``duration_s``. Returns
     per-vehicle summaries; ``log_every`` also keeps each vehicle's state every that many
     steps. Bad input — unknown names, arrays of the wrong length, ``n <= 0``, a request
@@ -329,7 +329,7 @@ def batch_args(plan: BatchPlan, B_all: np.ndarray, X_log: np.ndarray, T_log: np.
                REF_log: np.ndarray, n_logged: np.ndarray) -> BatchArgs:
     """The plan's arrays and the outputs ``B_all`` (final bundles), ``X_log``/``T_log``/
     ``REF_log`` (logs) and ``n_logged`` as the batch kernel's one bundle
-    (:func:`copterlab.sim.loopargs.build`)."""
+    (:func:`copterlab.sim.loop.loopargs.build`)."""
     return build(BatchArgs, L=plan.L, Q=plan.Q, x0=plan.x0, u0=plan.u0, cs0=plan.cs0,
                  P=plan.P, C=plan.C, Rp=plan.Rp, E=plan.E, W=plan.W, G=plan.G,
                  ov_tgt=plan.ov_tgt, ov_idx=plan.ov_idx, ov_op=plan.ov_op,

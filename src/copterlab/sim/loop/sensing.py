@@ -4,7 +4,7 @@
 ``--estimator KIND``) into a :class:`Sensing`, checked before anything is compiled;
 ``ideal`` with ``truth`` is None, the loop without its sensor stages (today's runs bit
 for bit). :meth:`Sensing.pack` builds the loop's ``SP``/``EP`` arrays for one run
-(:func:`copterlab.sim.closed_loop.loop_setup`) and :meth:`Sensing.pack_seeds` a batch's
+(:func:`copterlab.sim.loop.closed_loop.loop_setup`) and :meth:`Sensing.pack_seeds` a batch's
 (one sensor suite a vehicle, its own seed). :func:`check_mission_sensors` rejects a
 board that cannot fly a mission (no position or height sensor).
 """
@@ -152,7 +152,7 @@ def check_mission_sensors(sensing: Sensing | None, mission_name: str, *,
 def estimate_columns(XE: np.ndarray) -> dict[str, np.ndarray]:
     """The log's estimator columns (:mod:`copterlab.logschema`: ``est_*``, ``sd_*``,
     ``innov_*``, ``test_*``) from the loop's estimate log ``XE`` (rows of
-    [xe (13) | eo], :func:`copterlab.sim.closed_loop.closed_loop_run`)."""
+    [xe (13) | eo], :func:`copterlab.sim.loop.closed_loop.closed_loop_run`)."""
     from copterlab import logschema as ls
     from copterlab.estimation.layout import EO_INNOV, EO_SD, EO_TEST, N_ERR, N_MG, XE_SIZE
     from copterlab.frames import quats_to_euler

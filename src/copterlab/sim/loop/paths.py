@@ -8,7 +8,7 @@ controller gains under the user's spelling (``mass_kg``, ``rotors.3.thrust_coeff
 (airframe, gains) pair, validated when the airframe is built. :func:`patch_table`
 says, for the paths a batch can patch in the packed arrays directly (plus the
 batch-only names: thrust/torque scales, initial-state offsets, wind), which slots
-each writes and how (:mod:`copterlab.sim.batch`).
+each writes and how (:mod:`copterlab.sim.loop.batch`).
 """
 
 from __future__ import annotations

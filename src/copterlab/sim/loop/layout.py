@@ -1,6 +1,6 @@
 """Every packed layout of the closed loop, named in one place (layer 8).
 
-The compiled loop (:mod:`copterlab.sim.stages`) works on flat float64 arrays whose
+The compiled loop (:mod:`copterlab.sim.loop.stages`) works on flat float64 arrays whose
 slots are named here: the event configuration (``E_*``), the event record
 (``EV_*``), the guard limits (``G_*``) and the guard record (``GR_*``), the
 per-run summary (``SM_*``), the loop configuration (``Q_*``), and the vehicle
@@ -13,7 +13,7 @@ codes the open-loop integrator also returns come from :mod:`copterlab.integrate`
 
 Batches store bundles as ``[slot, vehicle]`` arrays (vehicle index innermost):
 column ``i`` is vehicle ``i``'s bundle; a parameter array with one column is shared
-by every vehicle (:mod:`copterlab.sim.batch`).
+by every vehicle (:mod:`copterlab.sim.loop.batch`).
 """
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ BUNDLE_PARTS = ("x", "u", "u_pending", "u_cmd", "ref", "wrench", "events", "guar
 def sensing_sizes(SP: np.ndarray | None, n_x: int) -> tuple[int, int]:
     """The sizes (n_ys, n_xe) of a bundle's sensor part [ss | y | xdot] and estimator part
     [es | xc | eo | origin (3)] for the sensor suite ``SP`` (None: no sensors, (0, 0)); the stages
-    split them (:func:`copterlab.sim.stages.sensing_parts`)."""
+    split them (:func:`copterlab.sim.loop.stages.sensing_parts`)."""
     if SP is None:
         return 0, 0
     from copterlab.estimation.layout import EO_SIZE, ES_SIZE

@@ -1,11 +1,11 @@
 """Closed-loop step responses (layer 8): nonlinear, beside their linear prediction.
 
 A step starts from the hover trim at 1 m, the cascade's integrators preloaded
-to their trim values (:func:`copterlab.sim.analysis.at_hover`), and moves one setpoint
+to their trim values (:func:`copterlab.sim.analyses.analysis.at_hover`), and moves one setpoint
 at t = 0: altitude, north and east in metres; roll, pitch (attitude mode, altitude
 held) and yaw in radians (the CLI takes degrees). The linear prediction is the step
 response of the discrete closed-loop linearization
-(:func:`copterlab.sim.analysis.closed_loop_linearization`).
+(:func:`copterlab.sim.analyses.analysis.closed_loop_linearization`).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from copterlab.errors import InputError
 from copterlab.integrate import DEFAULT_DT
 from copterlab.missions.metrics import step_metrics
 from copterlab.missions.reference import hold_reference
-from copterlab.sim.analysis import (
+from copterlab.sim.analyses.analysis import (
     DEFAULT_SIZE,
     LINEAR_AXES,
     START_ALTITUDE_M,
@@ -33,7 +33,7 @@ from copterlab.sim.analysis import (
     ref_index,
     step_reference,
 )
-from copterlab.sim.closed_loop import simulate_closed_loop
+from copterlab.sim.loop.closed_loop import simulate_closed_loop
 from copterlab.trim import hover_trim
 
 
@@ -76,7 +76,7 @@ def step_response(airframe: Airframe, axis: str, *, controller: str = "pid",
                   sensor_seed: int = 0) -> StepResponse:
     """Closed-loop step of ``axis`` on the full nonlinear model (SI size: m or rad).
 
-    With ``sensing`` (:func:`copterlab.sim.sensing.resolve_sensing`) the controller flies
+    With ``sensing`` (:func:`copterlab.sim.loop.sensing.resolve_sensing`) the controller flies
     on the board's estimate (sensor noise from ``sensor_seed``; the response is the true
     state's), so the step includes every filter, rate, delay and error of the board; the
     linear prediction stays that of the loop on the true state."""

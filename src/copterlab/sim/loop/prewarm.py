@@ -8,7 +8,7 @@ through its typing. :func:`compile_loop_first` compiles the closed loop first, i
 process, from the signature the flight will call it with (argument types depend on
 dtypes and layouts only, not on values, so no trim is needed for them), and — once numba
 really starts compiling, so never on a warm cache — starts a helper process
-(``python -m copterlab.sim.prewarm``) that compiles the derivative through a hover trim
+(``python -m copterlab.sim.loop.prewarm``) that compiles the derivative through a hover trim
 of the same airframe, then the kernels the figures use. Both write numba's cache; when
 ``run_steps`` reaches the derivative it loads the helper's, and the trim that follows
 finds it compiled. If the helper is late, slow or fails, this process compiles what it
@@ -47,11 +47,11 @@ def controller_code(name: str) -> float | None:
 
 def loop_signature(*, sensing: bool, controller: str, W: np.ndarray) -> tuple | None:
     """The numba argument types of the single-vehicle ``run_steps`` call
-    (:func:`copterlab.sim.closed_loop._run_chunk`) flying ``controller`` in the packed
+    (:func:`copterlab.sim.loop.closed_loop._run_chunk`) flying ``controller`` in the packed
     wind ``W`` without a flight board, its compile-time options from
-    :func:`copterlab.sim.stages.loop_options`; None with a board or an unknown
+    :func:`copterlab.sim.loop.stages.loop_options`; None with a board or an unknown
     controller (not precompiled). Each type is ``numba.typeof`` of what the flight
-    passes: its arrays' bundle (:func:`copterlab.sim.loopargs.loop_args_type`), the
+    passes: its arrays' bundle (:func:`copterlab.sim.loop.loopargs.loop_args_type`), the
     step counters (Python ints), the board's four arguments left out, the options."""
     code = controller_code(controller)
     if sensing or code is None:
@@ -60,9 +60,9 @@ def loop_signature(*, sensing: bool, controller: str, W: np.ndarray) -> tuple | 
     from numba.core import types
 
     from copterlab.integrate import DEFAULT_DT
-    from copterlab.sim.layout import loop_config
-    from copterlab.sim.loopargs import loop_args_type
-    from copterlab.sim.stages import loop_options
+    from copterlab.sim.loop.layout import loop_config
+    from copterlab.sim.loop.loopargs import loop_args_type
+    from copterlab.sim.loop.stages import loop_options
 
     opts = loop_options((code,), W, loop_config(DEFAULT_DT, 1, 0))
     return ((loop_args_type(),) + tuple(numba.typeof(v) for v in (0, 1, 1))
@@ -75,7 +75,7 @@ def _spawn_helper(airframe: Airframe) -> subprocess.Popen | None:
     with os.fdopen(fd, "wb") as f:
         pickle.dump(airframe, f)
     try:
-        proc = subprocess.Popen([sys.executable, "-m", "copterlab.sim.prewarm", path],
+        proc = subprocess.Popen([sys.executable, "-m", "copterlab.sim.loop.prewarm", path],
                                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL)
     except OSError:
@@ -107,7 +107,7 @@ def compile_loop_first(airframe: Airframe, *, sensing: bool, controller: str,
         return
     from numba.core import event
 
-    from copterlab.sim.stages import run_steps
+    from copterlab.sim.loop.stages import run_steps
 
     if not hasattr(run_steps, "compile"):  # NUMBA_DISABLE_JIT: nothing is compiled
         return

@@ -18,14 +18,14 @@ from copterlab.control.tuning import zn_gains
 from copterlab.errors import InputError
 from copterlab.integrate import DEFAULT_DT
 from copterlab.missions.reference import hold_reference
-from copterlab.sim.analysis import (
+from copterlab.sim.analyses.analysis import (
     START_ALTITUDE_M,
     at_hover,
     check_axis,
     output_of,
     step_reference,
 )
-from copterlab.sim.closed_loop import simulate_closed_loop
+from copterlab.sim.loop.closed_loop import simulate_closed_loop
 from copterlab.trim import hover_trim
 
 

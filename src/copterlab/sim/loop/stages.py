@@ -25,7 +25,7 @@ One physics step runs these stage kernels in this fixed order (docs/architecture
    single run's, is compiled without this stage);
 10. **log** — every ``log_every`` steps and at the end.
 
-Everything a vehicle's loop updates lives in its bundle (:mod:`copterlab.sim.layout`);
+Everything a vehicle's loop updates lives in its bundle (:mod:`copterlab.sim.loop.layout`);
 :func:`init_bundle` sets one up and :func:`run_steps` flies it, for single runs and
 batches alike, so a batched vehicle equals its single run bit for bit.
 """
@@ -80,7 +80,7 @@ from copterlab.sensors.pack import (
     SS_GPS_WANDER,
     Y_BASE_SIZE,
 )
-from copterlab.sim.layout import (
+from copterlab.sim.loop.layout import (
     E_CELLS,
     E_GROUND_ALT,
     E_H_SLOW,
@@ -321,7 +321,7 @@ def estimator_stage(t: float, x: np.ndarray, SP: np.ndarray, EP: np.ndarray,
     for c in range(3):
         xc[c] -= est[o_org + c]
     # a channel the board cannot measure is the truth's: the pilot who holds it, for the
-    # analyses (a mission refuses such a board: copterlab.sim.sensing)
+    # analyses (a mission refuses such a board: copterlab.sim.loop.sensing)
     if EP[EP_HAS_GPS] == 0.0:
         for c in (0, 1, 3, 4):
             xc[c] = x[c]
@@ -543,8 +543,8 @@ def log_stage(j: int, x: np.ndarray, u: np.ndarray, ref: np.ndarray, flags: int,
 def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=None,
               YL=None, lqr=None, command=None, gusts=None, metrics=None) -> int:
     """Fly physics steps ``k0 … k0 + n_steps − 1`` (t = k·dt) of the vehicle whose arrays
-    are ``A`` (:class:`copterlab.sim.loopargs.LoopArgs`, built by
-    :func:`copterlab.sim.loopargs.loop_args`): its bundle ``A.B`` (layout ``A.L``), the
+    are ``A`` (:class:`copterlab.sim.loop.loopargs.LoopArgs`, built by
+    :func:`copterlab.sim.loop.loopargs.loop_args`): its bundle ``A.B`` (layout ``A.L``), the
     stages in the module's order; the bundle carries everything from one call to the
     next, so a run flown in chunks equals one flown whole. Returns the rows logged; the
     status is the bundle's summary ``SM_STATUS``.
@@ -568,7 +568,7 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
     leaves each out (a vehicle flying a controller left out commands NaN; without the
     metrics stage the summary is not folded, whatever ``Q_SUMMARY`` says). These stay
     arguments of their own, not fields of ``A``: numba prunes a stage on an argument
-    whose type is None (:mod:`copterlab.sim.loopargs`).
+    whose type is None (:mod:`copterlab.sim.loop.loopargs`).
     """
     B, L, Q, P, Pw, C, Rp, E, W, G = A.B, A.L, A.Q, A.P, A.Pw, A.C, A.Rp, A.E, A.W, A.G
     work, X, U, REF, FLAGS, T = A.work, A.X, A.U, A.REF, A.FLAGS, A.T

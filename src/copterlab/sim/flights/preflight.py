@@ -6,7 +6,7 @@ run down), or a position mission on a board without position and height sensors 
 KK boards: a pilot's stick would be the position loop). :func:`flight_refusal` says why
 in one line, :func:`check_flight` raises it as an :class:`~copterlab.errors.InputError`
 (exit 2); ``copterlab fly`` calls it before it touches the run folder or compiles a
-kernel. :func:`copterlab.sim.matrix.expected_exit` reads the same rule.
+kernel. :func:`copterlab.sim.flights.matrix.expected_exit` reads the same rule.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from copterlab.errors import InputError
 
 def flight_refusal(mission, airframe, sensing, *, argument: str = "--sensors") -> str | None:
     """Why ``mission`` (a :class:`~copterlab.missions.Mission`) cannot be flown on
-    ``airframe`` with the board ``sensing`` (:func:`copterlab.sim.sensing.resolve_sensing`;
+    ``airframe`` with the board ``sensing`` (:func:`copterlab.sim.loop.sensing.resolve_sensing`;
     None: the true state), as the one line ``copterlab fly`` prints; None when it can.
     The board is checked first (``argument`` names its option)."""
-    from copterlab.sim.sensing import check_mission_sensors
+    from copterlab.sim.loop.sensing import check_mission_sensors
 
     try:
         check_mission_sensors(sensing, mission.name, argument=argument)

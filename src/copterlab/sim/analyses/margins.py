@@ -16,7 +16,7 @@ from copterlab.control.registry import build_controller
 from copterlab.dynamics import pack_params
 from copterlab.errors import InputError
 from copterlab.integrate import DEFAULT_DT
-from copterlab.sim.analysis import (
+from copterlab.sim.analyses.analysis import (
     START_ALTITUDE_M,
     _period_jacobian,
     _run_chunk,
@@ -36,8 +36,8 @@ def loop_margins(airframe: Airframe, *, loops: tuple[str, ...] | None = None,
     L(z) = −∂(loop output)/∂(injected signal) of the sampled closed loop,
     motors, servo, sample-and-hold and delays included, goes to
     python-control's ``stability_margins``. With ``sensing``
-    (:func:`copterlab.sim.sensing.resolve_sensing`) the board's linear element — the
-    IMU's low-pass filter and sample hold (:func:`copterlab.sim.sensing.sensor_chain`) —
+    (:func:`copterlab.sim.loop.sensing.resolve_sensing`) the board's linear element — the
+    IMU's low-pass filter and sample hold (:func:`copterlab.sim.loop.sensing.sensor_chain`) —
     is in series with each loop; each row then says its delay (``sensor_delay_s``).
     """
     from copterlab.control.cascade import LOOP_NAMES
@@ -56,7 +56,7 @@ def loop_margins(airframe: Airframe, *, loops: tuple[str, ...] | None = None,
     chain = None
     extra = {}
     if sensing is not None:
-        from copterlab.sim.sensing import chain_delay_s, sensor_chain
+        from copterlab.sim.loop.sensing import chain_delay_s, sensor_chain
 
         SP, _ = sensing.pack(airframe, dt=dt)
         chain = sensor_chain(SP)

@@ -1,7 +1,7 @@
 """Vehicle patching of a batch (layer 8): each vehicle's override values written into
 its copies of the packed arrays (:func:`patch_vehicle`, compiled, called by the batch
 kernel and by the fleets of :mod:`copterlab.envs.fleet`), the names a batch accepts
-(:func:`override_names`, the table of :func:`copterlab.sim.paths.patch_table`) and the
+(:func:`override_names`, the table of :func:`copterlab.sim.loop.paths.patch_table`) and the
 compile-time loop options the patched vehicles need (:func:`patched_loop_options`).
 """
 
@@ -20,8 +20,8 @@ from copterlab.dynamics import (
     P_INERTIA_INV,
 )
 from copterlab.missions.wind import W_GUST_DUR, W_SIGMA_H, W_SIGMA_V
-from copterlab.sim.paths import OP_SCALE, OP_SET, TGT_C, TGT_P, TGT_W, patch_table
-from copterlab.sim.stages import loop_options
+from copterlab.sim.loop.paths import OP_SCALE, OP_SET, TGT_C, TGT_P, TGT_W, patch_table
+from copterlab.sim.loop.stages import loop_options
 
 
 def override_names(airframe: Airframe, controller: str = "pid") -> list[str]:
@@ -86,7 +86,7 @@ def _col(a, i):
 
 def patched_loop_options(C: np.ndarray, W: np.ndarray, Q: np.ndarray, ov_tgt: np.ndarray,
                          ov_idx: np.ndarray) -> dict[str, bool | None]:
-    """The compile-time loop options (:func:`copterlab.sim.stages.loop_options`) of
+    """The compile-time loop options (:func:`copterlab.sim.loop.stages.loop_options`) of
     vehicles flying the packed controllers ``C`` in the winds ``W``, configured by ``Q``
     (each one vehicle's, or ``[slot, vehicle]``) after the overrides ``ov_tgt``/``ov_idx``
     (:func:`patch_vehicle`'s): steady wind only when every wind is steady and no override

@@ -23,23 +23,17 @@ from copterlab.control.cascade import REF_NAMES
 from copterlab.control.registry import build_controller
 from copterlab.dynamics import gear_penetration, pack_params, state_of_charge
 from copterlab.errors import InputError
-from copterlab.frames import euler_to_quat
 from copterlab.integrate import DEFAULT_DT, STATUS_NONFINITE
 from copterlab.jit import watch_compiles
 from copterlab.missions.wind import pack_wind
-from copterlab.sim.closed_loop import (
-    battery_events,
+from copterlab.sim.loop.closed_loop import (
     closed_loop_run,
     loop_setup,
     new_bundle,
-    resting_altitude,
 )
-from copterlab.sim.core import SimResult, electrical_columns, vortex_ring_columns
-from copterlab.sim.layout import (
+from copterlab.sim.loop.core import SimResult, electrical_columns, vortex_ring_columns
+from copterlab.sim.loop.layout import (
     CRASH_SPEED_M_S,
-    E_RESERVE_SOC,
-    E_STOP_AFTER_S,
-    E_TOUCH_ARM_T,
     FLIP_TILT_RAD,
     FLYAWAY_DISTANCE_M,
     OVERSPEED_FACTOR,
@@ -47,15 +41,14 @@ from copterlab.sim.layout import (
     STATUS_LANDED,
     GuardLimits,
     event_record,
-    no_events,
 )
-from copterlab.sim.prewarm import compile_loop_first
+from copterlab.sim.loop.prewarm import compile_loop_first
+from copterlab.sim.loop.start import ground_start_state, mission_events
 
 CHUNK_S = 1.0  # fly in chunks this long (s): progress, Ctrl-C keeps what was flown
 
 __all__ = ["CRASH_SPEED_M_S", "FLIP_TILT_RAD", "FLYAWAY_DISTANCE_M", "OVERSPEED_FACTOR",
-           "FlightResult", "GuardLimits", "fly_mission", "ground_start_state",
-           "mission_events"]
+           "FlightResult", "GuardLimits", "fly_mission"]
 
 
 @dataclass
@@ -124,45 +117,10 @@ class FlightResult:
         }
 
 
-def ground_start_state(airframe: Airframe, trim, *, yaw_rad: float = 0.0) -> np.ndarray:
-    """Level on the landing gear (static sink included), rotors at their hover speed."""
-    x = trim.state(altitude_m=0.0)
-    x[IDX_QUAT : IDX_QUAT + 4] = euler_to_quat(0.0, 0.0, yaw_rad)
-    h = resting_altitude(airframe)
-    if airframe.contact is not None:
-        n = len(airframe.contact.points_m)
-        h -= airframe.mass_kg * 9.80665 / (n * airframe.contact.stiffness_n_m)
-    x[IDX_POS + 2] = -h
-    return x
-
-
-def mission_events(airframe: Airframe, mission, compiled) -> tuple[np.ndarray, float]:
-    """The loop's event array for a compiled mission, and how long to fly (s).
-
-    A mission that hovers until the battery reserve lands on the low-battery latch
-    and is flown up to 4 h; any other mission arms touchdown detection when its
-    land segment starts. Either stops 1 s after touchdown."""
-    if compiled.until_battery:
-        if not airframe.has_propulsion:
-            raise InputError(f"{mission.name}: flying until the battery reserve needs an "
-                             f"airframe with propulsion data ({airframe.name} has none)")
-        land = compiled.land
-        E = battery_events(airframe, policy="land", stop_after_s=1.0,
-                           descent_m_s=land.descent_m_s, final_height_m=compiled.land_h_slow_m,
-                           final_m_s=land.final_approach_m_s)
-        E[E_RESERVE_SOC] = airframe.propulsion.reserve_fraction
-        return E, 4.0 * 3600.0
-    E = no_events()
-    E[E_STOP_AFTER_S] = 1.0
-    if compiled.land_start_s is not None:
-        E[E_TOUCH_ARM_T] = compiled.land_start_s
-    return E, compiled.duration_s
-
-
 @dataclass
 class MissionRun:
     """One vehicle's mission set up for the compiled loop: what :func:`fly_mission` flies
-    and what a batched study flies per sample (:mod:`copterlab.sim.study_batch`), built
+    and what a batched study flies per sample (:mod:`copterlab.sim.studies.study_batch`), built
     by :func:`mission_run` only."""
 
     airframe: Airframe  # the flown airframe
@@ -171,13 +129,13 @@ class MissionRun:
     compiled: object
     controller: str
     ctrl: object  # copterlab.control.registry.Controller
-    setup: object  # copterlab.sim.closed_loop.LoopSetup
+    setup: object  # copterlab.sim.loop.closed_loop.LoopSetup
     n_total: int  # physics steps to fly at most
     duration: float  # s
     limits: GuardLimits
     wind: object  # the WindSpec flown (None: calm)
     start_altitude_m: float
-    sensing: object = None  # copterlab.sim.sensing.Sensing (None: the true state)
+    sensing: object = None  # copterlab.sim.loop.sensing.Sensing (None: the true state)
     sensor_seed: int = 0
 
 
@@ -189,12 +147,12 @@ def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     """Set ``mission`` up for ``airframe`` as :func:`fly_mission` flies it (arguments as
     there). ``design_ctrl`` / ``design_trim_inputs``: the controller and the design
     airframe's hover-trim inputs when already built (a study reuses the nominal ones).
-    ``sensing`` (:func:`copterlab.sim.sensing.resolve_sensing`; None: the true state)
+    ``sensing`` (:func:`copterlab.sim.loop.sensing.resolve_sensing`; None: the true state)
     with its noise from ``sensor_seed``. ``air_start_m``: start hovering (the hover trim
     state, heading north) with the CoM this high instead of at rest on the gear — for a
     mission with ``start = "air"``; its landing lands on the gear's resting altitude."""
     from copterlab.missions import compile_mission
-    from copterlab.sim.sensing import check_mission_sensors
+    from copterlab.sim.loop.sensing import check_mission_sensors
     from copterlab.trim import hover_trim
 
     check_mission_sensors(sensing, mission.name)
@@ -321,18 +279,18 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     ends with that step's state).
 
     ``sensors`` (a shipped profile's name, a TOML file, a SensorProfile, or a resolved
-    :class:`copterlab.sim.sensing.Sensing`; None: ideal) and ``estimator`` (None: the
+    :class:`copterlab.sim.loop.sensing.Sensing`; None: ideal) and ``estimator`` (None: the
     profile's default) give the flight board the controller flies on, its noise drawn
     from ``sensor_seed``; the requirements are judged on the true state, and the log adds
     the estimate, its 1σ, the innovations and the test ratios. ``log_sensors`` keeps
     every sensor sample (the result's ``sensor_samples``: per sensor, a dict of columns at
-    its own rate; :func:`copterlab.sim.sensing.sensor_sample_tables`).
+    its own rate; :func:`copterlab.sim.loop.sensing.sensor_sample_tables`).
 
     ``compile_first``: on a cold cache, compile the closed loop before the trim while a
-    helper process compiles the derivative (:func:`copterlab.sim.prewarm.compile_loop_first`;
+    helper process compiles the derivative (:func:`copterlab.sim.loop.prewarm.compile_loop_first`;
     ``copterlab fly`` sets it: a cold first flight compiles on two cores).
     """
-    from copterlab.sim.sensing import Sensing, resolve_sensing
+    from copterlab.sim.loop.sensing import Sensing, resolve_sensing
 
     if isinstance(sensors, Sensing) or (sensors is None and estimator is None):
         sensing = sensors
@@ -391,7 +349,7 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
         extra[ls.GEAR_PENETRATION] = pen
         extra.update(vortex_ring_columns(airframe, Xa, P))
         if sensing is not None:
-            from copterlab.sim.sensing import estimate_columns
+            from copterlab.sim.loop.sensing import estimate_columns
 
             XE = np.concatenate([o.estimate for o in logs]) if logs else None
             if XE is not None:
@@ -422,7 +380,7 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
             info["sensing"] = {**sensing.describe(), "seed": int(sensor_seed)}
         tables = None
         if sensing is not None and log_sensors:
-            from copterlab.sim.sensing import sensor_sample_tables
+            from copterlab.sim.loop.sensing import sensor_sample_tables
 
             tables = sensor_sample_tables(setup.SP, samples, dt)
     return FlightResult(res, mission, compiled, reqs, status, passed, float(t[-1]),

@@ -113,7 +113,7 @@ class Expected:
 def _loaded(mission: str, airframe: str, board: str):
     from copterlab.airframe import load_airframe
     from copterlab.missions import load_mission
-    from copterlab.sim.sensing import resolve_sensing
+    from copterlab.sim.loop.sensing import resolve_sensing
 
     return (load_mission(mission), load_airframe(airframe),
             resolve_sensing(None if board == IDEAL else board))
@@ -124,7 +124,7 @@ def expected_exit(mission: str, airframe: str, board: str = IDEAL, controller: s
     """The exit status ``copterlab fly MISSION --airframe AIRFRAME [--sensors BOARD]
     --controller CONTROLLER [--wind WIND] --no-plots`` is expected to end with.
 
-    * **2, refused before flying** (:func:`copterlab.sim.preflight.flight_refusal`):
+    * **2, refused before flying** (:func:`copterlab.sim.flights.preflight.flight_refusal`):
       every built-in mission holds a position (``hover`` too), so a board without a GPS,
       a height sensor and an accelerometer (``kk``, ``kk2``: a pilot's board) cannot fly
       it; a mission that hovers until the battery reserve (``endurance``) needs
@@ -142,7 +142,7 @@ def expected_exit(mission: str, airframe: str, board: str = IDEAL, controller: s
       **1 or 3** on ``endurance`` without a rangefinder (minutes of hover on the
       barometer: the quads touch down faster than the crash guard allows).
     """
-    from copterlab.sim.preflight import flight_refusal
+    from copterlab.sim.flights.preflight import flight_refusal
 
     m, a, sensing = _loaded(mission, airframe, board)
     why = flight_refusal(m, a, sensing)

@@ -1,8 +1,9 @@
 """The hover operating point of the closed-loop analyses (layer 8), and the
 closed-loop linearization they share.
 
-Step responses (:mod:`copterlab.sim.step`), loop margins (:mod:`copterlab.sim.margins`)
-and Ziegler–Nichols tuning (:mod:`copterlab.sim.tuning`) start here.
+Step responses (:mod:`copterlab.sim.analyses.step`), loop margins
+(:mod:`copterlab.sim.analyses.margins`) and Ziegler–Nichols tuning
+(:mod:`copterlab.sim.analyses.tuning`) start here.
 
 A step starts from the hover trim at 1 m, the cascade's integrators preloaded
 to their trim values (:func:`at_hover`), and moves one setpoint at t = 0:
@@ -28,7 +29,7 @@ from copterlab.errors import InputError
 from copterlab.frames import quat_to_euler
 from copterlab.integrate import DEFAULT_DT
 from copterlab.missions.reference import hold_reference
-from copterlab.sim.closed_loop import closed_loop_run, loop_setup, new_bundle
+from copterlab.sim.loop.closed_loop import closed_loop_run, loop_setup, new_bundle
 from copterlab.trim import START_ALTITUDE_M  # the analyses start here
 
 AXES = ("altitude", "roll", "pitch", "yaw", "north", "east")

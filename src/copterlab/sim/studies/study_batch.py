@@ -1,15 +1,15 @@
 """Monte Carlo and sweep samples flown as one batch (layer 8).
 
-Every sample of a study is set up exactly as :func:`copterlab.sim.flight.fly_mission`
-sets its flight up (:func:`copterlab.sim.sweep.sample_flight` then
-:func:`copterlab.sim.flight.mission_run`: the sample's airframe, the controller of the
+Every sample of a study is set up exactly as :func:`copterlab.sim.flights.flight.fly_mission`
+sets its flight up (:func:`copterlab.sim.studies.sweep.sample_flight` then
+:func:`copterlab.sim.flights.flight.mission_run`: the sample's airframe, the controller of the
 nominal one unless ``--retune``, its start, reference, events and wind seed), so every
 parameter path is patchable: the derived arrays (packed plant and controller, trim,
 LQR gains when a redesign is asked for, reference, events, wind) are rebuilt per sample
 by the same builders, stacked as ``[slot, vehicle]`` columns, and flown by the batch
-kernel (:mod:`copterlab.sim.batch`) in parallel. Each vehicle logs its state and
+kernel (:mod:`copterlab.sim.loop.batch`) in parallel. Each vehicle logs its state and
 reference every ``log_every`` steps as ``fly_mission`` does, and the same
-:func:`copterlab.sim.flight.mission_outcome` judges its requirements, so a row equals
+:func:`copterlab.sim.flights.flight.mission_outcome` judges its requirements, so a row equals
 the row of the per-sample path exactly.
 
 Since every array is rebuilt per sample, no parameter path needs a fallback: samples
@@ -25,8 +25,10 @@ import numpy as np
 
 from copterlab.control.cascade import REF_SIZE
 from copterlab.errors import CopterlabError
-from copterlab.sim.batch import BatchPlan, run_plan
-from copterlab.sim.layout import EV_SIZE, GR_SIZE, L_EV, L_GR, L_SM, SM_STATUS
+from copterlab.sim.loop.batch import BatchPlan, run_plan
+from copterlab.sim.loop.layout import EV_SIZE, GR_SIZE, L_EV, L_GR, L_SM, SM_STATUS
+from copterlab.sim.loop.paths import parameter_paths
+from copterlab.sim.studies.sweep import fill_row, sample_flight, sample_values
 
 LOG_BUDGET_BYTES = 256 * 2**20  # the per-step logs of one batched group at most
 LOG_EVERY = 10  # fly_mission's default, so rows equal the per-sample path's
@@ -82,7 +84,7 @@ def _groups(runs: dict[int, object]) -> list[list[int]]:
 
 def evaluate_samples_batched(study, indices: list[int], *, threads: int | None = None,
                              min_batch: int = 1) -> list[dict]:
-    """Fly the samples ``indices`` of ``study`` (a :class:`copterlab.sim.sweep.Study`);
+    """Fly the samples ``indices`` of ``study`` (a :class:`copterlab.sim.studies.sweep.Study`);
     one row per sample, equal to the per-sample path's row. Groups smaller than
     ``min_batch`` are flown with ``fly_mission`` (``backend`` says which path flew a
     row)."""
@@ -90,8 +92,12 @@ def evaluate_samples_batched(study, indices: list[int], *, threads: int | None =
     from copterlab.control.config import load_gains
     from copterlab.control.registry import build_controller
     from copterlab.missions import load_mission
-    from copterlab.sim.flight import fly_mission, loop_exit_status, mission_outcome, mission_run
-    from copterlab.sim.sweep import fill_row, parameter_paths, sample_flight, sample_values
+    from copterlab.sim.flights.flight import (
+        fly_mission,
+        loop_exit_status,
+        mission_outcome,
+        mission_run,
+    )
     from copterlab.trim import hover_trim
 
     base = load_airframe(study.airframe)

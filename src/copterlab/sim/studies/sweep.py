@@ -1,13 +1,15 @@
-"""Monte Carlo runs and parameter sweeps, in process or on a Dask cluster (layer 8).
+"""Monte Carlo studies and parameter sweeps: what a study is (layer 8).
 
 A study is one base airframe, controller gains and mission, and a list of
 samples; each sample sets some parameters by their dotted paths
 (``mass_kg``, ``rotors.3.thrust_coeff``, ``servos.tail.rate_max_rad_s``,
 ``control.rate.roll.kp``, ``propulsion.battery.capacity_mah`` ...) and flies
-the mission on the full model. Results are a Parquet dataset
-(``results.parquet/chunk-NNNNNN.parquet``), one row per sample with its
-parameters, seed and requirement metrics; finished chunks survive an
-interrupted run and ``resume`` computes only the missing ones.
+the mission on the full model. This module defines the study (``Study``, its
+``--vary``/``--grid`` specs and checks), each sample's values and turbulence seed, the
+flight a sample sets up (``sample_flight``), a result row, and reading a saved study
+folder (``replay_values``). Running one (chunks, Parquet, Dask) is
+:mod:`copterlab.sim.studies.run`; flying a chunk on the batch kernel is
+:mod:`copterlab.sim.studies.study_batch`.
 
 Reproducibility: sample i draws from ``numpy.random.SeedSequence(seed).spawn``'s
 i-th child (parameters in the order given, then the turbulence seed), so a
@@ -22,14 +24,13 @@ import itertools
 import json
 import math
 import re
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from copterlab.errors import CopterlabError, InputError
-from copterlab.sim.paths import _resolve, apply_parameters, parameter_paths
+from copterlab.errors import InputError
+from copterlab.sim.loop.paths import _resolve, apply_parameters, parameter_paths
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,7 @@ class Study:
     # mass, inertia, LQR model), with the sample's control.* gains; True: redesigned on
     # each sample's airframe (a vehicle re-tuned to its own parameters)
     retune: bool = False
-    # the flight board (copterlab.sim.sensing.resolve_sensing): a profile's name or file and
+    # the flight board (copterlab.sim.loop.sensing.resolve_sensing): a profile's name or file and
     # the estimator (None: ideal sensors, the true state); each sample's sensor noise is
     # seeded from its wind seed (sensor_seed_of)
     sensors: str | None = None
@@ -89,7 +90,7 @@ def check_study_size(n_samples: int, option: str) -> None:
         raise InputError(f"{option}: {n_samples} flights is more than the "
                          f"{MAX_STUDY_SAMPLES} one study may fly (split it into several "
                          "studies)")
-    from copterlab.sim.batch import _fmt_bytes, available_memory_bytes
+    from copterlab.sim.loop.batch import _fmt_bytes, available_memory_bytes
 
     need, avail = n_samples * ROW_BYTES, available_memory_bytes()
     if need > avail:
@@ -221,7 +222,7 @@ def check_study(study: Study) -> None:
         resolved = [_resolve(k, af) for k, _ in items]
         _check_unique(resolved, option)  # two spellings of one parameter (an alias)
     if study.sensors is not None or study.estimator is not None:
-        from copterlab.sim.sensing import check_mission_sensors, resolve_sensing
+        from copterlab.sim.loop.sensing import check_mission_sensors, resolve_sensing
 
         check_mission_sensors(resolve_sensing(study.sensors, study.estimator), study.mission)
 
@@ -244,7 +245,7 @@ def _normalised(study: Study) -> Study:
 
 def sample_flight(study: Study, values: dict[str, float], wind_seed: int, *, base=None,
                   gains=None, mission=None) -> dict:
-    """The airframe and the keyword arguments of :func:`copterlab.sim.flight.fly_mission`
+    """The airframe and the keyword arguments of :func:`copterlab.sim.flights.flight.fly_mission`
     that fly one sample: ``{"airframe", "controller", "design_airframe", "gains", "wind"}``.
 
     The flown airframe is the base with the sample's plant ``values``; the controller is
@@ -267,7 +268,7 @@ def sample_flight(study: Study, values: dict[str, float], wind_seed: int, *, bas
     kw = {"airframe": af, "controller": study.controller,
           "design_airframe": af if study.retune else base, "gains": g, "wind": wind}
     if study.sensors is not None or study.estimator is not None:
-        from copterlab.sim.sensing import resolve_sensing
+        from copterlab.sim.loop.sensing import resolve_sensing
 
         sensing = resolve_sensing(study.sensors, study.estimator)
         if sensing is not None:
@@ -297,203 +298,6 @@ def fill_row(row: dict, status: str, passed: bool, requirements, backend: str) -
         row[f"metric.{r.name}"] = float(r.value) if r.value is not None else math.nan
         row[f"pass.{r.name}"] = bool(r.passed)
     row["backend"] = backend
-
-
-def evaluate_samples(study_json: str, indices: list[int], backend: str = "batch") -> list[dict]:
-    """Fly the samples ``indices`` of a study; one row per sample (runs on Dask workers).
-
-    ``backend="batch"`` flies them together on the batch kernel
-    (:mod:`copterlab.sim.study_batch`, the same rows); ``"per-sample"`` one
-    ``fly_mission`` each."""
-    if backend == "batch":
-        from copterlab.sim.study_batch import evaluate_samples_batched
-
-        return evaluate_samples_batched(study_from_dict(json.loads(study_json)), indices)
-    from copterlab.airframe import load_airframe
-    from copterlab.control.config import load_gains
-    from copterlab.missions import load_mission
-    from copterlab.sim.flight import fly_mission
-
-    study = study_from_dict(json.loads(study_json))
-    base = load_airframe(study.airframe)
-    gains0 = load_gains(base)
-    nominal = parameter_paths(base)
-    mission = load_mission(study.mission)
-    rows = []
-    for i in indices:
-        vals, wseed = sample_values(study, i, nominal)
-        row: dict = {"sample": i, "seed": study.seed, "wind_seed": wseed,
-                     **{f"param.{k}": v for k, v in vals.items()}}
-        try:
-            kw = sample_flight(study, vals, wseed, base=base, gains=gains0, mission=mission)
-            # same log as `fly`, so --replay reproduces it
-            f = fly_mission(kw.pop("airframe"), mission, **kw)
-            fill_row(row, f.exit_status, f.passed, f.requirements, "fly_mission")
-        except CopterlabError as exc:  # a sample that breaks a rule (e.g. negative mass)
-            row["exit_status"] = f"invalid sample: {exc}"
-            row["passed"] = False
-            row["backend"] = "none"
-        rows.append(row)
-    return rows
-
-
-# ---------------------------------------------------------------------------
-# Runs, chunks, Parquet
-# ---------------------------------------------------------------------------
-@dataclass
-class StudyResult:
-    out_dir: Path
-    rows: list[dict]
-    n_computed: int
-    n_reused: int
-    info: dict = field(default_factory=dict)
-
-    def table(self):
-        """The result rows in sample order as a ``pyarrow.Table`` (pyarrow: the sweep extra)."""
-        import pyarrow as pa
-
-        return pa.Table.from_pylist(sorted(self.rows, key=lambda r: r["sample"]))
-
-    def summary(self, *, worst: int = 5) -> dict:
-        """The study's totals: samples, passes and success rate, backends, each metric's
-        distribution (mean, std, min, p50, p95, max, pass rate), samples computed and
-        reused, and up to ``worst`` failing samples with their replay reference."""
-        rows = sorted(self.rows, key=lambda r: r["sample"])
-        n = len(rows)
-        passed = sum(1 for r in rows if r["passed"])
-        metrics = sorted({k[7:] for r in rows for k in r if k.startswith("metric.")})
-        dist = {}
-        for m in metrics:
-            v = np.array([r.get(f"metric.{m}", math.nan) for r in rows], dtype=float)
-            v = v[np.isfinite(v)]
-            if v.size:
-                dist[m] = {"mean": float(v.mean()), "std": float(v.std()),
-                           "min": float(v.min()), "p50": float(np.median(v)),
-                           "p95": float(np.percentile(v, 95)), "max": float(v.max()),
-                           "pass_rate": float(np.mean([r.get(f"pass.{m}", False)
-                                                       for r in rows]))}
-        failing = [r for r in rows if not r["passed"]]
-        worst_rows = failing[:worst] if failing else []
-        backends: dict[str, int] = {}
-        for r in rows:
-            b = r.get("backend") or "fly_mission"
-            backends[b] = backends.get(b, 0) + 1
-        return {"n_samples": n, "passed": passed, "success_rate": passed / n if n else 0.0,
-                "backend": backends,
-                "metrics": dist, "computed": self.n_computed, "reused": self.n_reused,
-                "worst_cases": [{"sample": r["sample"], "exit_status": r["exit_status"],
-                                 "replay": f"{self.out_dir}:{r['sample']}",
-                                 **{k: v for k, v in r.items() if k.startswith("param.")}}
-                                for r in worst_rows],
-                "results": str(self.out_dir / "results.parquet"), **self.info}
-
-
-def _chunk_path(out_dir: Path, c: int) -> Path:
-    return out_dir / "results.parquet" / f"chunk-{c:06d}.parquet"
-
-
-def _write_chunk(out_dir: Path, c: int, rows: list[dict]) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    p = _chunk_path(out_dir, c)
-    tmp = p.with_suffix(".part")
-    pq.write_table(pa.Table.from_pylist(rows), tmp)
-    tmp.replace(p)  # a chunk file exists only when complete
-
-
-def _need_pyarrow() -> None:
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError as exc:
-        raise InputError("Monte Carlo results need pyarrow: pip install 'copterlab[sweep]'") \
-            from exc
-
-
-def run_study(study: Study, out_dir: Path, *, chunk_size: int = 25, resume: bool = False,
-              scheduler: str | None = None,
-              progress: Callable[[int, int], None] | None = None,
-              backend: str = "batch") -> StudyResult:
-    """Run (or resume) a study into ``out_dir``; returns every row. Each chunk of samples
-    is flown together on the batch kernel (``backend="batch"``) or one ``fly_mission``
-    a sample (``"per-sample"``); the rows are the same."""
-    import pyarrow.parquet as pq
-
-    _need_pyarrow()
-    if backend not in BACKENDS:
-        raise InputError(f"backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    check_study(study)
-    study = _normalised(study)
-    if chunk_size < 1:
-        raise InputError("--chunk: must be >= 1")
-    out_dir = Path(out_dir)
-    meta = out_dir / "study.json"
-    if out_dir.exists() and not resume:
-        raise InputError(f"--out: {out_dir} already exists (use --resume to continue it)")
-    if resume:
-        if not meta.is_file():
-            raise InputError(f"--resume: {out_dir} holds no study (study.json missing)")
-        saved = read_study_json(meta, "--resume")
-        if saved != {**json.loads(study.to_json()), "chunk_size": chunk_size}:
-            raise InputError(f"--resume: {out_dir} holds a different study (parameters, seed, "
-                             "N, --retune or chunk size differ)")
-    else:
-        (out_dir / "results.parquet").mkdir(parents=True)
-        meta.write_text(json.dumps({**json.loads(study.to_json()), "chunk_size": chunk_size},
-                                   indent=2) + "\n")
-    n = study.n_samples
-    chunks = [list(range(s, min(s + chunk_size, n))) for s in range(0, n, chunk_size)]
-    done = {c for c in range(len(chunks)) if _chunk_path(out_dir, c).is_file()}
-    todo = [c for c in range(len(chunks)) if c not in done]
-    rows: list[dict] = []
-    for c in sorted(done):
-        rows.extend(pq.read_table(_chunk_path(out_dir, c)).to_pylist())
-    n_reused = len(rows)
-    if progress:
-        progress(len(rows), n)
-    sj = study.to_json()
-    if scheduler is None:
-        for c in todo:
-            r = evaluate_samples(sj, chunks[c], backend)
-            _write_chunk(out_dir, c, r)
-            rows.extend(r)
-            if progress:
-                progress(len(rows), n)
-    else:
-        client, cluster = _dask_client(scheduler)
-        try:
-            from distributed import as_completed
-
-            futs = {client.submit(evaluate_samples, sj, chunks[c], backend, pure=False): c
-                    for c in todo}
-            for fut in as_completed(futs):
-                c = futs[fut]
-                r = fut.result()
-                _write_chunk(out_dir, c, r)
-                rows.extend(r)
-                if progress:
-                    progress(len(rows), n)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    return StudyResult(out_dir, rows, len(rows) - n_reused, n_reused,
-                       {"study": json.loads(sj)})
-
-
-def _dask_client(scheduler: str):
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError as exc:
-        raise InputError("--scheduler needs Dask: pip install 'copterlab[cluster]'") from exc
-    if scheduler == "local":
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-        return Client(cluster), cluster
-    try:
-        return Client(scheduler, timeout="10s"), None
-    except (OSError, TimeoutError) as exc:
-        raise InputError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
 
 
 def read_study_json(meta: Path, option: str) -> dict:

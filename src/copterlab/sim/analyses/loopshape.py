@@ -1,7 +1,7 @@
 """Loop-shaping tuner of the cascade on the flown model (layer 8).
 
 Each loop is designed on the discrete loop transfer function that ``copterlab margins``
-reads (:func:`copterlab.sim.margins.hover_loop`): the sampled closed loop at hover, rotor
+reads (:func:`copterlab.sim.analyses.margins.hover_loop`): the sampled closed loop at hover, rotor
 aerodynamics and body drag as the airframe has them, motors and servo with their lags,
 the controller's sample and hold, every other loop closed. Inside out:
 
@@ -61,7 +61,7 @@ def _loop_gain(airframe, loop: str, gains, w: float, dt: float) -> complex:
     output, so its own gains do not enter the dynamics: L is linear in them (each term of
     the PID on its own signal: P and I on the error, D on the measurement)."""
     from copterlab.control.linear import discrete_response
-    from copterlab.sim.margins import hover_loop
+    from copterlab.sim.analyses.margins import hover_loop
 
     Phi, Gamma, c, d, ts = hover_loop(airframe, loop, gains=gains, dt=dt)
     return complex(discrete_response(Phi, Gamma, c, d, ts, np.array([w]))[0])
@@ -136,8 +136,8 @@ def tune_loopshape(airframe: Airframe, axis: str, *, crossover_rad_s: float,
     ``{"airframe", "axis", "method", "crossover_rad_s", "phase_margin_deg", "loops",
     "gains"}``; ``gains`` the whole CascadeGains with the designed loops replaced."""
     from copterlab.control.config import load_gains
-    from copterlab.sim.analysis import check_axis
-    from copterlab.sim.margins import loop_margins
+    from copterlab.sim.analyses.analysis import check_axis
+    from copterlab.sim.analyses.margins import loop_margins
 
     check_axis(axis)
     g = load_gains(airframe) if gains is None else gains

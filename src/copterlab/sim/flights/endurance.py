@@ -8,8 +8,8 @@ from copterlab.airframe.model import Airframe
 from copterlab.control.cascade import REF_POS, REF_SIZE
 from copterlab.integrate import DEFAULT_DT
 from copterlab.missions.reference import hold_reference
-from copterlab.sim.analysis import START_ALTITUDE_M
-from copterlab.sim.closed_loop import simulate_closed_loop
+from copterlab.sim.analyses.analysis import START_ALTITUDE_M
+from copterlab.sim.loop.closed_loop import simulate_closed_loop
 
 
 def endurance_flight(airframe: Airframe, *, policy: str = "land",
@@ -25,7 +25,7 @@ def endurance_flight(airframe: Airframe, *, policy: str = "land",
     touchdown speed (the CoM's vertical speed at first gear contact).
     """
     from copterlab.budget import compute_budget
-    from copterlab.sim.closed_loop import battery_events
+    from copterlab.sim.loop.closed_loop import battery_events
 
     budget = compute_budget(airframe, reserve_fraction=reserve_fraction)
     if not budget.can_hover:
