@@ -8,6 +8,13 @@ module has to be given a layer here and in docs/architecture.md (the test below
 fails when the two tables differ). matplotlib may be imported
 only by ``plots``/``report``/``papers`` (the page-building modules of layer 10),
 python-control only by ``linearize``/``control``.
+
+Inside ``sim`` (layer 8) the subpackages have layers of their own (``SIM_LAYERS``,
+docs/architecture.md's "Inside sim" table): ``sim/loop`` < ``sim/analyses`` <
+``sim/flights`` < ``sim/studies`` < ``sim/bench.py``, with the same rule (strictly
+lower, or within one subpackage). No import cycle may remain between modules,
+counting the lazy imports inside functions (only ``if TYPE_CHECKING:`` blocks, which
+never run, are left out).
 """
 
 from __future__ import annotations
@@ -34,12 +41,22 @@ LAYERS: dict[str, int] = {
     "allocation": 5, "linearize": 5, "budget": 5, "identify": 5,
     "control": 6,
     "missions": 7,
-    "sim": 8, "sweep": 8,
+    "sim": 8,  # its subpackages: SIM_LAYERS
     "io": 9, "envs": 9,  # gymnasium environments on the closed loop (sim)
     "plots": 10, "report": 10, "papers": 10,
     "sitl": 10,  # ArduPilot SITL server: writes its run folder through io (9)
     "tasks": 11,
     "cli": 12, "__main__": 12,
+}
+
+# the sub-layers inside sim (layer 8); sim/__init__.py, the package's few public names,
+# may import any of them, and no module of them may import that facade
+SIM_LAYERS: dict[str, int] = {
+    "loop": 0,  # the compiled loop and its runners (stages, layouts, batch, paths)
+    "analyses": 1,  # step responses, margins, loop shaping, tuning on the loop
+    "flights": 2,  # a mission compiled and flown; endurance; preflight; the matrix
+    "studies": 3,  # Monte Carlo and sweeps: samples, batched chunks, the run
+    "bench": 4,  # the timed workloads of `copterlab bench`: a flight, a batch, a study
 }
 
 # `python -m copterlab` exists to call the CLI: the one same-layer import between
@@ -60,6 +77,8 @@ class Imp:
     target: str  # absolute dotted name
     lineno: int
     lazy: bool  # inside a function body (runs only when called)
+    typing_only: bool = False  # under `if TYPE_CHECKING:` (never runs)
+    names: tuple[str, ...] = ()  # `from X import a, b`: a, b
 
 
 @dataclass(frozen=True)
@@ -92,16 +111,22 @@ def _literal_import_call(node: ast.Call) -> str | None:
     return None
 
 
+def _is_type_checking(test: ast.expr) -> bool:
+    """``TYPE_CHECKING`` or ``typing.TYPE_CHECKING``."""
+    return ((isinstance(test, ast.Name) and test.id == "TYPE_CHECKING")
+            or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"))
+
+
 def module_imports(mod: Module) -> list[Imp]:
     """Every import in ``mod`` as an absolute dotted target (relative ones resolved)."""
     tree = ast.parse(mod.source, filename=mod.name)
     package = mod.name.split(".") if mod.is_package else mod.name.split(".")[:-1]
     found: list[Imp] = []
 
-    def visit(node: ast.AST, lazy: bool) -> None:
+    def visit(node: ast.AST, lazy: bool, typing_only: bool = False) -> None:
         if isinstance(node, ast.Import):
             for alias in node.names:
-                found.append(Imp(alias.name, node.lineno, lazy))
+                found.append(Imp(alias.name, node.lineno, lazy, typing_only))
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 if node.level - 1 > len(package) - 1:
@@ -115,16 +140,23 @@ def module_imports(mod: Module) -> list[Imp]:
             if absolute == PACKAGE:
                 # `from copterlab import x`: x is a submodule, or a name of the root package
                 for alias in node.names:
-                    found.append(Imp(f"{PACKAGE}.{alias.name}", node.lineno, lazy))
+                    found.append(Imp(f"{PACKAGE}.{alias.name}", node.lineno, lazy, typing_only))
             else:
-                found.append(Imp(absolute, node.lineno, lazy))
+                found.append(Imp(absolute, node.lineno, lazy, typing_only,
+                                 tuple(a.name for a in node.names)))
         elif isinstance(node, ast.Call):
             target = _literal_import_call(node)
             if target is not None:
-                found.append(Imp(target, node.lineno, lazy))
+                found.append(Imp(target, node.lineno, lazy, typing_only))
+        if isinstance(node, ast.If) and _is_type_checking(node.test):
+            for child in node.body:
+                visit(child, lazy, True)
+            for child in node.orelse:
+                visit(child, lazy, typing_only)
+            return
         inner = lazy or isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda)
         for child in ast.iter_child_nodes(node):
-            visit(child, inner)
+            visit(child, inner, typing_only)
 
     visit(tree, False)
     return found
@@ -170,7 +202,121 @@ def violations(modules: list[Module]) -> list[str]:
             if top in CONFINED and comp not in CONFINED[top]:
                 out.append(f"{mod.name}:{i.lineno}: imports {i.target}; {top} belongs only in "
                            f"{', '.join(sorted(CONFINED[top]))}")
+    return out + sim_violations(modules)
+
+
+def _sim_part(name: str) -> str | None:
+    """The sim subpackage (or top module) a dotted name lies in; '' for the sim package
+    itself; None outside sim."""
+    parts = name.split(".")
+    if parts[:2] != [PACKAGE, "sim"]:
+        return None
+    return parts[2] if len(parts) > 2 else ""
+
+
+def sim_violations(modules: list[Module]) -> list[str]:
+    """Breaches of the sub-layers inside sim: a sim module imports only from strictly
+    lower sub-layers or from its own subpackage, never the sim facade (``copterlab.sim``)."""
+    out: list[str] = []
+    for mod in modules:
+        part = _sim_part(mod.name)
+        if part is None or part == "":
+            continue  # outside sim, or sim/__init__.py (the facade)
+        if part not in SIM_LAYERS:
+            out.append(f"{mod.name}: sim part '{part}' has no sub-layer in the 'Inside sim' "
+                       "table")
+            continue
+        for i in module_imports(mod):
+            tpart = _sim_part(i.target)
+            if tpart is None:
+                continue
+            if tpart == "":
+                if i.names and all(n in SIM_LAYERS for n in i.names):
+                    tparts = list(i.names)  # `from copterlab.sim import loop`
+                else:
+                    out.append(f"{mod.name}:{i.lineno}: imports {i.target}, the sim package's "
+                               "facade; import the module that defines the name")
+                    continue
+            else:
+                tparts = [tpart]
+            for tp in tparts:
+                if tp not in SIM_LAYERS:
+                    out.append(f"{mod.name}:{i.lineno}: imports {i.target} (sim part '{tp}' "
+                               "has no sub-layer)")
+                elif SIM_LAYERS[tp] > SIM_LAYERS[part] or (
+                        SIM_LAYERS[tp] == SIM_LAYERS[part] and tp != part):
+                    out.append(f"{mod.name}:{i.lineno}: sim/{part} (sim layer "
+                               f"{SIM_LAYERS[part]}) imports {i.target} (sim/{tp}, sim layer "
+                               f"{SIM_LAYERS[tp]}); only lower sim layers or its own "
+                               "subpackage")
     return out
+
+
+def import_graph(modules: list[Module]) -> dict[str, set[str]]:
+    """Module → the modules it imports (lazy ones included, ``TYPE_CHECKING`` left out).
+    ``from pkg import sub`` points at ``pkg.sub`` when that is a module, else at ``pkg``."""
+    names = {m.name for m in modules}
+
+    def resolve(target: str) -> str | None:
+        parts = target.split(".")
+        for n in range(len(parts), 0, -1):
+            if ".".join(parts[:n]) in names:
+                return ".".join(parts[:n])
+        return None
+
+    graph: dict[str, set[str]] = {}
+    for m in modules:
+        out: set[str] = set()
+        for i in module_imports(m):
+            if i.typing_only:
+                continue
+            targets = [f"{i.target}.{n}" for n in i.names if f"{i.target}.{n}" in names]
+            if len(targets) < len(i.names) or not i.names:
+                targets.append(i.target)
+            for t in targets:
+                r = resolve(t)
+                if r is not None and r != m.name:
+                    out.add(r)
+        graph[m.name] = out
+    return graph
+
+
+def import_cycles(modules: list[Module]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), sorted."""
+    graph = import_graph(modules)
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    found: list[list[str]] = []
+    counter = [0]
+
+    def strong(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            strong(v)
+    return sorted(found)
 
 
 def package_modules() -> list[Module]:
@@ -202,6 +348,19 @@ def test_every_module_has_a_layer():
 def test_layers_respected():
     problems = violations(package_modules())
     assert not problems, "\n".join(problems)
+
+
+def test_every_sim_module_has_a_sub_layer():
+    parts = {_sim_part(m.name) for m in package_modules()} - {None, ""}
+    unknown = sorted(parts - set(SIM_LAYERS))
+    assert not unknown, f"sim parts without a sub-layer (add them to 'Inside sim'): {unknown}"
+    assert set(SIM_LAYERS) <= parts, sorted(set(SIM_LAYERS) - parts)
+
+
+def test_no_import_cycle_counting_lazy_imports():
+    cycles = import_cycles(package_modules())
+    assert not cycles, "import cycles (lazy imports included):\n" + "\n".join(
+        " <-> ".join(c) for c in cycles)
 
 
 def test_imports_resolve_to_existing_modules():
@@ -262,6 +421,21 @@ def _mod(name: str, source: str, *, is_package: bool = False) -> Module:
         # the run folder's files (io) sit below what draws them, above what computes them
         ("copterlab.io.rundir", "from copterlab.plots import plot_run\n", False, "layer 9"),
         ("copterlab.sim.loop.core", "from copterlab.io import write_log\n", False, "layer 8"),
+        # the sub-layers inside sim: lower only, lazy imports counted, never the facade
+        ("copterlab.sim.loop.batch_plan",
+         "def f():\n    from copterlab.sim.flights.flight import mission_events\n", False,
+         "sim layer 0"),
+        ("copterlab.sim.analyses.step", "from copterlab.sim.flights.flight import fly_mission\n",
+         False, "sim layer 1"),
+        ("copterlab.sim.flights.flight", "from copterlab.sim.studies.sweep import Study\n",
+         False, "sim layer 2"),
+        ("copterlab.sim.studies.run", "from copterlab.sim.bench import run_benchmark\n", False,
+         "sim layer 3"),
+        ("copterlab.sim.loop", "from copterlab.sim.analyses import analysis\n", True,
+         "sim layer 0"),
+        ("copterlab.sim.flights.flight", "from copterlab.sim import simulate_open_loop\n", False,
+         "facade"),
+        ("copterlab.sim.gizmo", "x = 1\n", False, "no sub-layer"),
         ("copterlab.logschema", "from copterlab.airframe import Airframe\n", False,
          "layer 0"),
         # the command functions are below the command line, above everything else
@@ -306,6 +480,15 @@ def test_checker_flags(name, source, is_package, fragment):
         ("copterlab.__main__", "from .cli import main\n", False),
         ("copterlab", "def __getattr__(name):\n    from copterlab import sim\n"
          "    return getattr(sim, name)\n", True),
+        # inside sim: a lower sub-layer, the same subpackage, the facade over them
+        ("copterlab.sim.flights.flight", "from copterlab.sim.loop.closed_loop import loop_setup\n"
+         "from copterlab.sim.analyses.analysis import START_ALTITUDE_M\n", False),
+        ("copterlab.sim.studies.run", "from copterlab.sim.studies.sweep import Study\n", False),
+        ("copterlab.sim.studies.run", "from .sweep import Study\n", False),
+        ("copterlab.sim.bench", "from copterlab.sim.studies.run import evaluate_samples\n",
+         False),
+        ("copterlab.sim.flights.flight", "from copterlab.sim import loop\n", False),
+        ("copterlab.sim", "from copterlab.sim.loop.core import SimResult\n", True),
         # third-party `control` is not copterlab.control, and vice versa
         ("copterlab.missions", "from copterlab.control import pid\n", False),
     ],
@@ -314,15 +497,42 @@ def test_checker_allows(name, source, is_package):
     assert violations([_mod(name, source, is_package=is_package)]) == []
 
 
+@pytest.mark.parametrize(
+    ("sources", "cycle"),
+    [
+        # a lazy import closes a cycle
+        ({"copterlab.airframe.model": "def f():\n    from copterlab.airframe.validate import v\n",
+          "copterlab.airframe.validate": "from copterlab.airframe.model import X\n"},
+         ["copterlab.airframe.model", "copterlab.airframe.validate"]),
+        # `from package import module` is an edge to the module
+        ({"copterlab.sim.studies": "",
+          "copterlab.sim.studies.sweep": "def f():\n    from copterlab.sim.studies import "
+                                         "study_batch\n",
+          "copterlab.sim.studies.study_batch": "from .sweep import fill_row\n"},
+         ["copterlab.sim.studies.study_batch", "copterlab.sim.studies.sweep"]),
+        # an annotation-only import never runs: no cycle
+        ({"copterlab.airframe.model": "from copterlab.airframe.validate import v\n",
+          "copterlab.airframe.validate": "from typing import TYPE_CHECKING\n"
+                                         "if TYPE_CHECKING:\n"
+                                         "    from copterlab.airframe.model import Airframe\n"},
+         None),
+    ],
+)
+def test_cycle_checker(sources, cycle):
+    mods = [_mod(n, s, is_package=(s == "")) for n, s in sources.items()]
+    assert import_cycles(mods) == ([cycle] if cycle else [])
+
+
 DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
 
 
-def doc_layers() -> dict[str, int]:
-    """The layer table of docs/architecture.md: module names in backticks per row."""
+def doc_layers(marker: str = "<!-- layers:") -> dict[str, int]:
+    """A layer table of docs/architecture.md (the one after ``marker``): module names in
+    backticks per row."""
     import re
 
     text = DOC.read_text(encoding="utf-8")
-    start = text.index("<!-- layers:")
+    start = text.index(marker)
     out: dict[str, int] = {}
     for line in text[start:].splitlines()[1:]:
         if not line.startswith("|"):
@@ -346,3 +556,9 @@ def test_the_architecture_document_is_the_enforced_table():
     assert not (missing or extra or moved), (
         f"docs/architecture.md and tests/test_architecture.py differ: not in the document "
         f"{missing}, only in the document {extra}, other layer {moved}")
+
+
+def test_the_architecture_document_is_the_enforced_sim_table():
+    doc = doc_layers("<!-- sim layers:")
+    assert doc == SIM_LAYERS, (
+        f"docs/architecture.md's 'Inside sim' table {doc} differs from SIM_LAYERS {SIM_LAYERS}")

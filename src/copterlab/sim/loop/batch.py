@@ -6,12 +6,13 @@ with its own values for some parameters (``overrides``: name → array of length
 same compiled stages as a single run (:func:`copterlab.sim.loop.stages.run_steps`, which
 ``closed_loop_run`` also runs), on the base packed arrays patched with its
 values, so vehicle ``i`` equals the single run of :func:`vehicle_arrays` (``i``)
-bit for bit on the same machine. Summaries (``SM_*`` of :mod:`copterlab.sim.loop.layout`)
-are folded in inside the loop; per-step histories are kept only when a decimated
-log is asked for (``log_every``).
+bit for bit on the same machine. Summaries (the ``SM_*`` slots, defined in
+:mod:`copterlab.sim.loop.layout`, not here) are folded in inside the loop; per-step
+histories are kept only when a decimated log is asked for (``log_every``).
 
-Override names (values are per vehicle; plant values change the simulated
-vehicle, ``control.*`` the built-in cascade controller, whose model of the
+Override names (the table is :func:`copterlab.sim.loop.paths.patch_table`, applied by
+:mod:`copterlab.sim.loop.batch_patch`; values are per vehicle; plant values change the
+simulated vehicle, ``control.*`` the built-in cascade controller, whose model of the
 vehicle otherwise stays the nominal one):
 
 ==================================  ==================================================
