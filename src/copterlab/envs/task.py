@@ -47,7 +47,8 @@ from copterlab.errors import CopterlabError, InputError
 from copterlab.frames import quat_to_rotmat_scalar
 from copterlab.integrate import DEFAULT_DT
 from copterlab.jit import kernel
-from copterlab.sim.flights.flight import MissionRun, mission_run, resting_altitude
+from copterlab.sim.flights.flight import MissionRun, mission_run
+from copterlab.sim.loop.closed_loop import resting_altitude
 from copterlab.sim.loop.layout import GuardLimits
 from copterlab.sim.loop.paths import OP_ADD, OP_SCALE, TGT_C, TGT_P, TGT_W, patch_table
 from copterlab.units import G0

@@ -1,4 +1,7 @@
-"""Simulation (layer 8): open and closed loop runs, results, closed-loop analyses."""
+"""Simulation (layer 8), split by purpose into sub-layers: ``loop`` (the compiled loop and
+its runners) < ``analyses`` < ``flights`` < ``studies`` < ``bench`` (docs/architecture.md,
+"Inside sim"). This package re-exports a few names of ``loop`` for the layers above;
+modules inside ``sim`` import from the module that defines a name, never from here."""
 
 from copterlab.control.registry import Controller, build_controller
 from copterlab.sim.loop.closed_loop import (
