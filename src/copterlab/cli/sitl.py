@@ -48,6 +48,10 @@ def sitl_cmd(
         "9002 + 10 N (its -I N).")] = None,
     speedup: Annotated[float, typer.Option(help="With --ardupilot: the firmware's "
                                                 "--speedup.")] = 1.0,
+    mission: Annotated[str | None, typer.Option(
+        "--mission", help="With --ardupilot: fly this mission (hover, path, circle or a "
+        "file) in AUTO, land, and judge it on copterlab's truth (exit status as fly).")
+                       ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Serve ArduPilot's JSON SITL interface: real ArduPilot firmware flies copterlab's model."""
@@ -72,11 +76,14 @@ def sitl_cmd(
                                   out=params, force=force)
             err(f"SITL parameters for {airframe} (sensor noise of {prof}) written to {p}")
             return 0
-        session, run_dir, failed = task.run(
+        session, run_dir, failed, result = task.run(
             airframe=airframe, port=port, host=bind, sensors=sensors, map_file=map_file,
             dt=dt, seed=seed, out=out, force=force, log=err, ardupilot=ardupilot,
-            speedup=speedup)
+            speedup=speedup, mission=mission)
         d = session.to_dict() | {"run_dir": str(run_dir)}
+        if result is not None:
+            d["mission"] = {k: result.get(k) for k in ("mission", "passed", "exit_status",
+                                                        "requirements", "ekf_vs_truth")}
         if as_json:
             emit_json(d)
         else:
@@ -85,6 +92,21 @@ def sitl_cmd(
                 f"{c['resets']} resets, {c['duplicates']} duplicates, {c['out_of_order']} "
                 f"out of order, {c['bad_size'] + c['bad_magic'] + c['bad_frame_rate']} bad "
                 f"datagrams; run folder {run_dir}")
+        if result is not None and not as_json:
+            for r in result.get("requirements", []):
+                v = "-" if r["value"] is None else f"{r['value']:.4g}"
+                err(f"{'pass' if r['passed'] else 'FAIL'}  {r['name']}: {v} "
+                    f"{r['sense']} {r['limit']:g} {r['unit']}")
+            note = result.get("ardupilot_mission", {}).get("touchdown_note")
+            if note:
+                err(f"note: {note}")
+            e = result.get("ekf_vs_truth")
+            if e:
+                err(f"EKF3 vs truth: position {e['pos_horizontal_rms_m']:.3f} m horizontal, "
+                    f"{e['pos_d_rms_m']:.3f} m down RMS; attitude {e['roll_rms_deg']:.2f}, "
+                    f"{e['pitch_rms_deg']:.2f}, {e['yaw_rms_deg']:.2f} deg RMS (roll, pitch, "
+                    f"yaw); {run_dir}/ekf_vs_truth.csv")
+            err(f"mission {result['mission']}: {result['exit_status']}")
         for path, why in failed.items():
             err(f"{path} not written ({why}); the flights are kept in {run_dir}, remake it "
                 f"with `copterlab export ulog {Path(path).parent}`")
@@ -93,6 +115,13 @@ def sitl_cmd(
 
         if session.ended_by == "nonfinite":
             return EXIT_STOPPED
+        if result is not None:
+            from copterlab.errors import EXIT_INTERRUPTED, EXIT_REQUIREMENTS
+
+            if result["exit_status"] == "interrupted":
+                return EXIT_INTERRUPTED
+            if not result["passed"]:
+                return EXIT_REQUIREMENTS
         return EXIT_ARTIFACT if failed else EXIT_OK
 
     run_command(body)

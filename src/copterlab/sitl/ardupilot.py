@@ -59,7 +59,8 @@ class Firmware:
     """The firmware as a child process in ``folder`` (created)."""
 
     def __init__(self, binary: Path, folder: Path, parm_text: str, *, instance: int,
-                 speedup: float = 1.0, host: str = "127.0.0.1", parm_name: str = "vehicle"):
+                 speedup: float = 1.0, host: str = "127.0.0.1", parm_name: str = "vehicle",
+                 extra: dict[str, float] | None = None):
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         parm = self.folder / f"{parm_name}.parm"
@@ -67,12 +68,16 @@ class Firmware:
         bench = self.folder / "bench.parm"
         bench.write_text("".join(f"{k},{v}\n" for k, v in
                                  (BENCH | {"SIM_SPEEDUP": speedup}).items()))
+        files = [parm, bench]
+        if extra:  # what a mission flown in AUTO needs (sitl.automission.plan)
+            files.append(self.folder / "mission.parm")
+            files[-1].write_text("".join(f"{k},{v:g}\n" for k, v in extra.items()))
         self.log_path = self.folder / LOG_NAME
         self.instance = instance
         with open(self.log_path, "w") as out:
             self.proc = subprocess.Popen(
                 [str(binary), "--model", f"JSON:{host}", "-I", str(instance), "--speedup",
-                 f"{speedup:g}", "--defaults", f"{parm},{bench}", "--wipe"],
+                 f"{speedup:g}", "--defaults", ",".join(str(f) for f in files), "--wipe"],
                 cwd=self.folder, stdout=out, stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL, start_new_session=True,  # Ctrl-C: ended by us
                 preexec_fn=_end_with_parent)

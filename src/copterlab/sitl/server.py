@@ -27,6 +27,7 @@ from copterlab.sitl.vehicle import F_NONFINITE, F_RESET, S_FRAMES, S_RATE, SitlV
 
 DEFAULT_PORT = 9002
 LOG_FIRST = 10  # bad datagrams logged of each kind before only every 1000th is
+STOP_EVERY = 512  # frames between two calls of ``stop`` while the datagrams keep coming
 
 
 @dataclass
@@ -78,7 +79,7 @@ def serve(vehicle: SitlVehicle, sock: socket.socket, *,
 
     ``log`` receives one line per event worth telling (a peer, a reset, a dropped
     datagram); ``stop`` and ``idle_s`` are checked every ``poll_s`` without a datagram
-    (the socket blocks in between)."""
+    (the socket blocks in between), and every STOP_EVERY frames while they keep coming."""
     say = log or (lambda _m: None)
     seen: dict[str, int] = {}
     peers: list[str] = []
@@ -123,6 +124,9 @@ def serve(vehicle: SitlVehicle, sock: socket.socket, *,
                 if max_frames is not None and vehicle.S[S_FRAMES] >= max_frames:
                     ended = "max_frames"
                     break
+                # a busy link never times out: ``stop`` asked every STOP_EVERY frames too
+                if stop is not None and vehicle.S[S_FRAMES] % STOP_EVERY == 0 and stop():
+                    break
             elif code < 0:
                 kind = BAD_NAMES[code]
                 seen[kind] = seen.get(kind, 0) + 1
@@ -154,12 +158,14 @@ def _raise_interrupt(signum, frame):  # SIGTERM ends a session as Ctrl-C does
 
 
 def write_run(vehicle: SitlVehicle, session: Session, out: Path, *,
-              info: dict | None = None) -> tuple[Path, dict[str, str]]:
+              info: dict | None = None, extra: list | None = None
+              ) -> tuple[Path, dict[str, str]]:
     """The run folder of a served session at ``out``, in two phases
     (:mod:`copterlab.io.rundir`): first the flights, staged and renamed into place (the
     last flight's ``log.csv`` and ``summary.json``; each flight a reset ended in
     ``reset-N/`` with the same files), then each folder's ``log.ulg``, whose failure
-    keeps the flights. Returns (``out``, the artefacts that failed: folder -> reason)."""
+    keeps the flights; ``extra``: more files of the first phase, (name, writer(folder)).
+    Returns (``out``, the artefacts that failed: folder -> reason)."""
     import json
 
     from copterlab.io import failed_artifacts, save_result, stage, write_artifacts
@@ -193,6 +199,8 @@ def write_run(vehicle: SitlVehicle, session: Session, out: Path, *,
             sub.mkdir()
             one(sub, sub.name, f, i)
         one(folder, "", flights[-1], len(flights) - 1)
+        for _name, writer in extra or ():
+            writer(folder)
 
     out = Path(out)
     stage(write, out)

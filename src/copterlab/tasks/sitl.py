@@ -7,6 +7,8 @@ import time as _time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 
 def prepare(*, airframe: str, sensors: str = "ideal", map_file: Path | None = None,
             dt: float = 1e-3, seed: int = 0, rpm: bool = True):
@@ -50,14 +52,18 @@ def run(*, airframe: str, port: int = 9002, host: str = "127.0.0.1", sensors: st
         force: bool = False, log: Callable[[str], None] | None = None,
         max_frames: int | None = None, idle_s: float | None = None,
         stop: Callable[[], bool] | None = None, ready: Callable[[], None] | None = None,
-        ardupilot: Path | None = None, speedup: float = 1.0):
+        ardupilot: Path | None = None, speedup: float = 1.0, mission: str | None = None):
     """Serve until the session ends, then write its run folder (default
     runs/sitl-<airframe>-<timestamp>). With ``ardupilot`` (an arducopter SITL binary),
     start the firmware too, with the preset's parameter file for the ``sensors`` board
     and the bench settings (:mod:`copterlab.sitl.ardupilot`); the session also ends when
-    it exits, and its folder goes into the run folder as ``ardupilot/``. Returns
+    it exits, and its folder goes into the run folder as ``ardupilot/``. With
+    ``mission`` (a mission name or file; needs ``ardupilot`` and pymavlink) the firmware
+    flies it in AUTO (:mod:`copterlab.sitl.automission`), the session ends once it has
+    landed and disarmed, and the run folder gets the requirements judged on copterlab's
+    truth and the firmware's EKF3 beside the truth (``ekf_vs_truth.csv``). Returns
     (Session, run folder, the derived artefacts that failed: path -> reason; the flights
-    are kept)."""
+    are kept, the mission's summary or None)."""
     import math
     import shutil
 
@@ -67,6 +73,19 @@ def run(*, airframe: str, port: int = 9002, host: str = "127.0.0.1", sensors: st
     from copterlab.sitl.server import bind, serve, write_run
 
     binary = instance = None
+    the_mission = None
+    if mission is not None:
+        if ardupilot is None:
+            raise InputError(f"--mission {mission}: needs --ardupilot (the firmware flies it "
+                             "in AUTO)")
+        try:
+            import pymavlink  # noqa: F401
+        except ImportError:
+            raise InputError(f"--mission {mission}: needs pymavlink to talk to the firmware "
+                             "(pip install pymavlink)") from None
+        from copterlab.sitl.automission import check_mission
+
+        the_mission = check_mission(mission)
     if ardupilot is not None:
         from copterlab.sitl.ardupilot import check_firmware, instance_for_port
 
@@ -80,7 +99,7 @@ def run(*, airframe: str, port: int = 9002, host: str = "127.0.0.1", sensors: st
     prepare_out(run_dir, force)
     check_writable_parent(run_dir, kind="folder")
     sock = bind(port, host)
-    fw = None
+    fw = auto = None
     died = False
     say = log or (lambda _m: None)
     try:
@@ -96,22 +115,41 @@ def run(*, airframe: str, port: int = 9002, host: str = "127.0.0.1", sensors: st
             fw_dir = Path(run_dir).resolve().parent / f".{Path(run_dir).name}.ardupilot"
             shutil.rmtree(fw_dir, ignore_errors=True)
             text = render_sitl_parameters(vehicle.airframe, vehicle.profile, vehicle.output_map)
+            the_plan = None
+            if the_mission is not None:
+                from copterlab.airframe.model import IDX_POS
+                from copterlab.sitl.automission import plan
+
+                the_plan = plan(the_mission, start_altitude_m=-float(vehicle.x0[IDX_POS + 2]))
             fw = Firmware(binary, fw_dir, text, instance=instance, speedup=speedup,
-                          host=host, parm_name=vehicle.airframe.name)
+                          host=host, parm_name=vehicle.airframe.name,
+                          extra=the_plan.params if the_plan is not None else None)
             say(f"ArduPilot started ({binary}, -I {instance}, --speedup {speedup:g}, "
                 f"parameters for the {vehicle.profile.name} board); MAVLink for a ground "
                 f"station: {mavlink_address(instance)} (it boots once one connects); "
                 "waiting for its first frame")
+            if the_plan is not None:
+                from copterlab.sitl.automission import AutoFlight
+
+                auto = AutoFlight(mavlink_address(instance), the_plan,
+                                  lambda: vehicle.time_s, log=say)
+                auto.start()
+                say(f"flying mission {the_mission.name} in AUTO (copterlab's MAVLink "
+                    f"client on {mavlink_address(instance)})")
         if ready is not None:
             ready()
 
         def ended() -> bool:
-            return (stop is not None and stop()) or (fw is not None and fw.exited())
+            return (stop is not None and stop()) or (fw is not None and fw.exited()) or (
+                auto is not None and auto.done.is_set())
 
         session = serve(vehicle, sock, log=log, stop=ended, max_frames=max_frames,
                         idle_s=idle_s)
     finally:
         sock.close()
+        if auto is not None:
+            auto.stopping.set()
+            auto.join(10.0)
         if fw is not None:
             died = fw.exited()
             fw.stop()
@@ -120,7 +158,12 @@ def run(*, airframe: str, port: int = 9002, host: str = "127.0.0.1", sensors: st
         info["ardupilot"] = {"binary": str(binary), "instance": instance,
                              "speedup": speedup, "exit_code": fw.proc.returncode,
                              "exited_by_itself": died, "folder": "ardupilot"}
-    _, failed = write_run(vehicle, session, run_dir, info=info)
+    result = extra = None
+    if auto is not None:
+        result, extra = _mission_result(auto, vehicle, fw, session, died)
+        info |= result
+        info["ardupilot"]["parameters_read"] = len(auto.params)
+    _, failed = write_run(vehicle, session, run_dir, info=info, extra=extra)
     if fw is not None:
         said = fw.last_words()
         try:
@@ -131,4 +174,77 @@ def run(*, airframe: str, port: int = 9002, host: str = "127.0.0.1", sensors: st
             raise InputError(f"--ardupilot {ardupilot}: ArduPilot exited (status "
                              f"{fw.proc.returncode}) before its first frame: "
                              f"\"{said}\"; run folder {run_dir} kept")
-    return session, run_dir, failed
+        if died and auto is not None and not auto.events.get("disarmed_by_firmware"):
+            raise InputError(f"--ardupilot {ardupilot}: ArduPilot exited (status "
+                             f"{fw.proc.returncode}) during the mission: \"{said}\"; run "
+                             f"folder {run_dir} kept")
+    if result is not None and result.get("mission_error"):
+        raise InputError(f"--mission {mission}: {result['mission_error']}; both processes "
+                         f"ended, run folder {run_dir} kept")
+    return session, run_dir, failed, result
+
+
+def _mission_result(auto, vehicle, fw, session, died) -> tuple[dict, list]:
+    """What the AUTO flight did, judged (summary keys), and the run folder's extra files
+    (name, writer(folder)): the EKF3-vs-truth errors."""
+    from copterlab.airframe.model import IDX_POS, IDX_QUAT
+    from copterlab.errors import InputError
+    from copterlab.frames import quats_to_euler
+    from copterlab.sitl import dataflash as dfl
+    from copterlab.sitl.automission import flown_timeline, judge
+
+    out: dict = {"mission": auto.plan.compiled.mission.name,
+                 "ardupilot_mission": {"events": dict(auto.events),
+                                       "items": [[it.command, *it.params, it.n_m, it.e_m,
+                                                  it.alt_m] for it in auto.plan.items],
+                                       "params": auto.plan.params,
+                                       "statustext": auto.text[-40:]}}
+    extra: list = []
+    known = auto.params
+    if known:
+        names = []
+        for f in sorted(fw.folder.glob("*.parm")):
+            names += [ln.split(",")[0] for ln in f.read_text().splitlines()
+                      if ln.strip() and not ln.startswith("#")]
+        out["ardupilot_mission"]["unknown_parameters"] = sorted(
+            {k for k in names if k not in known})
+        loaded = {k: known[k] for k in sorted(set(names)) if k in known}
+        out["ardupilot_mission"]["parameters_as_loaded"] = loaded
+    if auto.error is not None or session.ended_by == "interrupt":
+        out["exit_status"] = "interrupted" if auto.error is None else "error"
+        out["mission_error"] = auto.error
+        out["passed"] = False
+        return out, extra
+    flights = vehicle.flights()
+    f = flights[-1]
+    try:
+        bin_path = dfl.latest_bin(fw.folder)
+        if bin_path is None:
+            raise InputError(f"{fw.folder / 'logs'}: the firmware wrote no DataFlash log")
+        df = dfl.read_bin(bin_path)
+        pos = f.states[:, IDX_POS:IDX_POS + 3]
+        eul = quats_to_euler(np.ascontiguousarray(f.states[:, IDX_QUAT:IDX_QUAT + 4]))
+        offset = dfl.clock_offset(df["SIM2"], f.time_s, pos)
+        t_arm, end = dfl.armed_span(df, offset)
+        timeline = flown_timeline(auto.plan, df["MSG"], offset, t_arm, end)
+        reqs, passed, segs, judged_to = judge(auto.plan, timeline, vehicle.airframe,
+                                              f.time_s, f.states)
+        cols, ekf = dfl.ekf_vs_truth(df, f.time_s, pos, eul, offset_s=offset,
+                                     start_s=t_arm, end_s=end)
+    except InputError as exc:
+        out.update(exit_status="error", passed=False, mission_error=str(exc))
+        return out, extra
+    out.update(requirements=[r.to_dict() for r in reqs], passed=passed,
+               exit_status="completed" if passed else "failed requirements",
+               segments=[list(s) for s in segs], judged_until_s=judged_to,
+               armed_s=t_arm, disarmed_s=end, clock_offset_s=offset,
+               ekf_vs_truth=ekf | {"file": "ekf_vs_truth.csv", "bin": str(
+                   bin_path.relative_to(fw.folder))})
+    td = next((r for r in reqs if r.name == "touchdown_speed"), None)
+    if td is not None and not td.passed:
+        out["ardupilot_mission"]["touchdown_note"] = (
+            f"ArduCopter's LAND_SPEED cannot go below {30} cm/s (its range 30..200), so a "
+            f"touchdown limit of {td.limit:g} m/s fails by design")
+    extra.append(("ekf_vs_truth.csv", lambda folder: dfl.write_csv(
+        cols, folder / "ekf_vs_truth.csv")))
+    return out, extra
