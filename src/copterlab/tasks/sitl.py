@@ -201,7 +201,9 @@ def _mission_result(auto, vehicle, fw, session, died) -> tuple[dict, list]:
                                        "statustext": auto.text[-40:]}}
     extra: list = []
     known = auto.params
-    if known:
+    if known:  # the firmware's own list, beside its files
+        (fw.folder / "parameters.csv").write_text(
+            "name,value\n" + "".join(f"{k},{v:.9g}\n" for k, v in sorted(known.items())))
         names = []
         for f in sorted(fw.folder.glob("*.parm")):
             names += [ln.split(",")[0] for ln in f.read_text().splitlines()
@@ -210,10 +212,13 @@ def _mission_result(auto, vehicle, fw, session, died) -> tuple[dict, list]:
             {k for k in names if k not in known})
         loaded = {k: known[k] for k in sorted(set(names)) if k in known}
         out["ardupilot_mission"]["parameters_as_loaded"] = loaded
-    if auto.error is not None or session.ended_by == "interrupt":
-        out["exit_status"] = "interrupted" if auto.error is None else "error"
-        out["mission_error"] = auto.error
-        out["passed"] = False
+    if not auto.events.get("disarmed_by_firmware"):
+        if auto.error is None and session.ended_by == "interrupt":
+            out.update(exit_status="interrupted", passed=False)
+        else:
+            out.update(exit_status="error", passed=False, mission_error=auto.error or (
+                "ArduPilot exited before the mission ended" if died else
+                f"the session ended ({session.ended_by}) before the mission did"))
         return out, extra
     flights = vehicle.flights()
     f = flights[-1]
