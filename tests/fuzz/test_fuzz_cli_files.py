@@ -134,6 +134,8 @@ SLOTS = [
          _cheap("bench", "--no-cli", "--no-studies", "--no-cold", "--sensors", "{}"),
          "--sensors"),
     Slot("sitl --map", "in", _cheap("sitl", "--show-map", "--map", "{}"), "--map"),
+    Slot("sitl --mission", "in",  # refused before the firmware (any executable) starts
+         _cheap("sitl", "--mission", "{}", "--ardupilot", "/bin/true"), "--mission"),
     Slot("params import FILES", "in", _cheap("params", "import", "{}"), "FILES"),
     Slot("log show", "in", _cheap("log", "show", "{}"), "PATH"),
     Slot("log compare PATH", "in", _cheap("log", "compare", "{}", "--airframe", "tricopter"),
@@ -184,7 +186,8 @@ BY_NAME = {s.name: s for s in SLOTS}
 # the arguments and options that name a file or folder; test_every_file_option_has_a_slot
 # finds every one of them in the commands and wants a slot for it
 FILE_PARAMS = {"airframe", "airframes", "mission", "path", "files", "run_dir", "--airframe",
-               "--gains", "--sensors", "--map", "--out", "--report", "--params", "--replay"}
+               "--gains", "--sensors", "--map", "--out", "--report", "--params", "--replay",
+               "--mission"}
 # (command, parameter) pairs among those that take no file
 NOT_FILES: set[tuple[str, str]] = set()
 

@@ -1,10 +1,13 @@
-"""Real ArduPilot SITL firmware flies copterlab's vehicles through the JSON interface,
-over MAVLink (pymavlink): on tricopter, quad-x-f450 and quad-plus-f450 it arms in GUIDED,
-takes off to 5 m, flies a leg 10 m north and back, lands in LAND and disarms (the
-firmware's own landing detector); copterlab's run folder — its truth, not the
-autopilot's estimate — must show the climb and the legs, and every frame answered in
-order. The firmware's own parameter list, fetched over MAVLink, must know every name of
-the parameter files it was given (and of every shipped file).
+"""Real ArduPilot SITL firmware flies copterlab's vehicles through the JSON interface:
+on tricopter, quad-x-f450 and quad-plus-f450, ``copterlab sitl --ardupilot BIN --mission
+path`` uploads the seed mission ``path`` over MAVLink (pymavlink), arms in GUIDED,
+flies it in AUTO (take off to 1 m, 5 m north, turn 90 deg left, 5 m west, land) until
+the firmware's own landing detector disarms it; copterlab's run folder — its truth, not
+the autopilot's estimate — must show the climb, the legs with their measured
+cross-track errors, the touchdown at ArduCopter's LAND_SPEED (30 cm/s: 003's 1 cm/s
+fails by design), the EKF3 beside the truth, and every frame answered in order. The
+firmware's own parameter list, fetched over MAVLink (``ardupilot/parameters.csv``),
+must know every name of the parameter files it was given (and of every shipped file).
 
     COPTERLAB_ARDUPILOT_SITL=/path/to/arducopter python -m pytest -q \\
         tests/validation/test_sitl_ardupilot.py
@@ -31,15 +34,15 @@ import numpy as np
 import pytest
 
 from copterlab.sitl.ardupilot import LOG_NAME
+from copterlab.sitl.params import PARAMS_DIR
 
 BIN = os.environ.get("COPTERLAB_ARDUPILOT_SITL", "")
-SPEEDUP = 5  # keeps up with real time on two shared cores (BUILD.md); lock step anyway
-TARGET_M = 5.0
-LEG_M = 10.0  # north and back
+SPEEDUP = 20  # a cap: lock step, so as fast as the two shared cores allow (docs/sitl.md)
+TARGET_M = 1.0  # path: the CoM 1 m above the ground
+LEGS = (((0.0, 0.0), (5.0, 0.0)), ((5.0, 0.0), (5.0, -5.0)))  # north 5 m, then west 5 m
 # (airframe, board, instance: ArduPilot's -I, its ports the defaults + 10 x instance)
 FLIGHTS = [("tricopter", "ideal", 7), ("quad-x-f450", "pixhawk", 8),
            ("quad-plus-f450", "pixhawk", 9)]
-POS_ONLY = 0b110111111000  # SET_POSITION_TARGET_LOCAL_NED: use x, y, z only
 
 
 def _in_ci() -> bool:
@@ -90,240 +93,142 @@ def test_a_missing_firmware_fails_under_ci_and_skips_elsewhere(monkeypatch, tmp_
     assert _missing_firmware(sys.executable) is None
 
 
-def _wait(pred, timeout: float, what: str, why=lambda: ""):
+def _fly(folder: Path, airframe: str, board: str, instance: int):
+    """``copterlab sitl --ardupilot BIN --mission path``: (exit status, its output,
+    the run folder, wall time)."""
+    run = folder / "run"
     t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        v = pred()
-        if v:
-            return v
-    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}{why()}")
+    out = folder / "server.log"
+    with open(out, "w") as f:  # a file: no pipe to fill
+        r = subprocess.run(
+            [sys.executable, "-m", "copterlab", "sitl", "--airframe", airframe, "--sensors",
+             board, "--port", str(9002 + 10 * instance), "--out", str(run), "--ardupilot",
+             BIN, "--speedup", str(SPEEDUP), "--mission", "path"],
+            stdout=f, stderr=subprocess.STDOUT, timeout=600)
+    return r.returncode, out.read_text(), run, time.monotonic() - t0
 
 
-class Firmware:
-    """copterlab's server and ArduPilot's firmware, both started; MAVLink connected."""
-
-    def __init__(self, mu, folder: Path, airframe: str, board: str, instance: int):
-        self.mu, self.folder, self.run = mu, folder, folder / "run"
-        self.text: list[str] = []  # the firmware's STATUSTEXTs
-        self.server_log = folder / "server.log"
-        self.ap_log = folder / f".run.ardupilot/{LOG_NAME}"  # moved into run/ at the end
-        # copterlab sitl --ardupilot starts both sides: the preset's file for the board
-        with open(self.server_log, "w") as f:  # a file: no pipe to fill
-            self.server = subprocess.Popen(
-                [sys.executable, "-m", "copterlab", "sitl", "--airframe", airframe,
-                 "--sensors", board, "--port", str(9002 + 10 * instance), "--out",
-                 str(self.run), "--ardupilot", BIN, "--speedup", str(SPEEDUP)],
-                stderr=f, stdout=f)
-        _wait(lambda: "waiting for its first frame" in self.server_log.read_text()
-              or self.server.poll() is not None, 180, "copterlab sitl to start ArduPilot")
-        assert self.server.poll() is None, self.server_log.read_text()
-        address = f"tcp:127.0.0.1:{5760 + 10 * instance}"
-        self.m = _wait(lambda: self._connect(address), 120, f"ArduPilot's MAVLink {address}",
-                       self.logs)
-        assert self.m.wait_heartbeat(timeout=60) is not None, "no heartbeat" + self.logs()
-        # Copter's stream rates default to 0: without this no GPS_RAW_INT ever arrives
-        self.m.mav.request_data_stream_send(self.m.target_system, self.m.target_component,
-                                            mu.mavlink.MAV_DATA_STREAM_ALL, 4, 1)
-
-    def _connect(self, address):
-        if self.server.poll() is not None:
-            raise AssertionError(f"copterlab sitl exited ({self.server.returncode})"
-                                 f"{self.logs()}")
-        try:
-            return self.mu.mavlink_connection(address, autoreconnect=False)
-        except OSError:
-            time.sleep(0.3)
-            return None
-
-    def logs(self) -> str:
-        return (f"\n--- firmware said: {self.text[-8:]}\n--- server: "
-                f"{self.server_log.read_text()[-1500:]}\n--- arducopter: "
-                f"{self.ap_log.read_text()[-1500:] if self.ap_log.exists() else ''}")
-
-    def recv(self, types, timeout=1.0):
-        """The next message of ``types`` (STATUSTEXTs are kept on the way)."""
-        msg = self.m.recv_match(type=[*types, "STATUSTEXT"], blocking=True, timeout=timeout)
-        if msg is not None and msg.get_type() == "STATUSTEXT":
-            self.text.append(msg.text)
-            return None
-        return msg
-
-    def parameters(self) -> dict[str, float]:
-        """The firmware's whole parameter list (PARAM_REQUEST_LIST; the gaps re-read)."""
-        m = self.m
-        m.mav.param_request_list_send(m.target_system, m.target_component)
-        got: dict[int, tuple[str, float]] = {}
-        total = None
-        t_last = time.monotonic()
-        while time.monotonic() - t_last < 5.0 and (total is None or len(got) < total):
-            msg = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
-            if msg is not None:  # index 65535: a value that changed, sent unasked
-                t_last, total = time.monotonic(), msg.param_count
-                if msg.param_index < total:
-                    got[msg.param_index] = (msg.param_id, msg.param_value)
-        for _ in range(3):
-            for i in (set(range(total or 0)) - set(got)):
-                m.mav.param_request_read_send(m.target_system, m.target_component, b"", i)
-                msg = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=2)
-                if msg is not None and msg.param_index < total:
-                    got[msg.param_index] = (msg.param_id, msg.param_value)
-        assert total and len(got) == total, f"{len(got)} of {total} parameters read"
-        return dict(got.values())
-
-    def local(self):
-        return self.recv(["LOCAL_POSITION_NED"])
-
-    def go_to(self, n: float, e: float, d: float, timeout: float) -> None:
-        """A GUIDED position target, then wait until the estimate is there and slow."""
-        m, mu = self.m, self.mu
-
-        def there():
-            m.mav.set_position_target_local_ned_send(
-                0, m.target_system, m.target_component, mu.mavlink.MAV_FRAME_LOCAL_NED,
-                POS_ONLY, n, e, d, 0, 0, 0, 0, 0, 0, 0, 0)
-            p = self.local()
-            return p is not None and np.hypot(p.x - n, p.y - e) < 0.5 and abs(p.z - d) < 0.5 \
-                and np.sqrt(p.vx ** 2 + p.vy ** 2 + p.vz ** 2) < 0.3
-
-        _wait(there, timeout, f"the estimate at ({n:g}, {e:g}, {d:g}) m NED", self.logs)
-
-    def close(self) -> int:
-        """SIGTERM to copterlab sitl, as Ctrl-C: it ends the firmware and writes the run
-        folder. Its exit status."""
-        self.m.close() if getattr(self, "m", None) is not None else None
-        if self.server.poll() is None:
-            self.server.terminate()
-            try:
-                self.server.wait(180)
-            except subprocess.TimeoutExpired:
-                self.server.kill()
-                self.server.wait(10)
-        return self.server.returncode
+def _names(text: str) -> list[str]:
+    return [ln.split(",")[0] for ln in text.splitlines() if ln and not ln.startswith("#")]
 
 
-def _fly(fw: Firmware) -> None:
-    """GUIDED: arm, take off to 5 m, 10 m north and back; LAND until the firmware
-    disarms."""
-    m, mu = fw.m, fw.mu
-
-    def fix():
-        msg = fw.recv(["GPS_RAW_INT"])
-        return msg is not None and msg.fix_type >= 3
-
-    _wait(fix, 120, "a 3D GPS fix", fw.logs)
-    m.set_mode("GUIDED")
-
-    def armed():
-        m.arducopter_arm()
-        fw.recv(["HEARTBEAT"], timeout=2)
-        return m.motors_armed()
-
-    _wait(armed, 180, "arming in GUIDED (pre-arm checks: EKF, GPS)", fw.logs)
-    m.mav.command_long_send(m.target_system, m.target_component,
-                            mu.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, TARGET_M)
-
-    def up():
-        msg = fw.recv(["GLOBAL_POSITION_INT"])
-        return msg is not None and msg.relative_alt >= 1000 * 0.9 * TARGET_M
-
-    _wait(up, 90, f"the climb to {0.9 * TARGET_M:g} m", fw.logs)
-    home = _wait(fw.local, 10, "LOCAL_POSITION_NED")
-    fw.go_to(home.x, home.y, -TARGET_M, 60)
-    fw.go_to(home.x + LEG_M, home.y, -TARGET_M, 90)
-    fw.go_to(home.x, home.y, -TARGET_M, 90)
-    m.set_mode("LAND")
-
-    def disarmed():
-        fw.recv(["HEARTBEAT"], timeout=2)
-        return not m.motors_armed()
-
-    _wait(disarmed, 120, "the firmware to land and disarm in LAND", fw.logs)
-
-
-def _truth(run: Path) -> dict[str, float]:
-    """What copterlab's own state did: the climb and the legs, measured."""
+def _legs(run: Path, segments) -> dict[str, float]:
+    """What copterlab's own state did on the legs: each goto's cross-track error (max)
+    from its straight line, and where it stood in the hover after it."""
     from copterlab.io import read_log
 
     log = read_log(run / "log.csv")
-    n, e = log["pos_n_m"], log["pos_e_m"]
-    alt = log["altitude_m"] - log["altitude_m"][0]  # above where it stood (the EKF's too)
-    at = alt > 0.5 * TARGET_M
-    transit = at & (n > 0.2 * LEG_M) & (n < 0.8 * LEG_M)
-    k_far = int(np.argmax(n))
-    return {"max_altitude_m": float(alt.max()),
-            "hover_altitude_error_m": float(abs(np.median(alt[at]) - TARGET_M)),
-            "leg_altitude_error_max_m": float(np.max(abs(alt[transit] - TARGET_M))),
-            "north_leg_end_error_m": float(abs(n[k_far] - LEG_M)),
-            "cross_track_max_m": float(np.max(abs(e[at]))),
-            "touchdown_from_start_m": float(np.hypot(n[-1], e[-1])),
-            "final_altitude_m": float(alt[-1]), "flown_s": float(log["time_s"][-1]),
-            "transit_samples": int(transit.sum())}
+    t, n, e = log["time_s"], log["pos_n_m"], log["pos_e_m"]
+    alt = log["altitude_m"]
+    gotos = [k for k, s in enumerate(segments) if s[0] == "goto"]
+    out = {"max_altitude_m": float(alt.max()), "final_altitude_m": float(alt[-1]),
+           "resting_altitude_m": float(alt[0]), "flown_s": float(t[-1])}
+    for j, (k, ((n0, e0), (n1, e1))) in enumerate(zip(gotos, LEGS, strict=True)):
+        a, b = segments[k][1], segments[k][2]
+        m = (t >= a) & (t <= b)
+        u = np.array([n1 - n0, e1 - e0]) / np.hypot(n1 - n0, e1 - e0)
+        d = np.column_stack([n[m] - n0, e[m] - e0])
+        out[f"leg{j + 1}_cross_track_max_m"] = float(np.max(np.abs(d[:, 0] * u[1]
+                                                                   - d[:, 1] * u[0])))
+        out[f"leg{j + 1}_samples"] = int(m.sum())
+        h0, h1 = segments[k + 1][1], segments[k + 1][2]  # the hover after it
+        mh = (t >= h0 + 2.0) & (t <= h1)
+        out[f"leg{j + 1}_end_error_m"] = float(np.hypot(np.median(n[mh]) - n1,
+                                                        np.median(e[mh]) - e1))
+        out[f"leg{j + 1}_altitude_error_max_m"] = float(np.max(np.abs(alt[m] - TARGET_M)))
+    return out
 
 
 @pytest.mark.parametrize(("airframe", "board", "instance"), FLIGHTS)
-def test_arducopter_flies_guided_legs_and_lands(mavutil, tmp_path, airframe, board,
-                                                instance):
+def test_arducopter_flies_path_in_auto_and_lands(mavutil, tmp_path, airframe, board,
+                                                 instance):
     from copterlab.airframe import load_airframe
     from copterlab.sensors import load_profile
-    from copterlab.sitl.params import PARAMS_DIR, render_sitl_parameters, shipped_file
+    from copterlab.sitl.params import render_sitl_parameters, shipped_file
 
     a = load_airframe(airframe)
-    if board == "pixhawk":
-        parm = shipped_file(airframe)
-    else:  # the file written for the board the server flies (its rangefinder included)
-        parm = tmp_path / f"{airframe}-{board}.parm"
-        parm.write_text(render_sitl_parameters(a, load_profile(board)))
-    t0 = time.monotonic()
-    fw = Firmware(mavutil, tmp_path, airframe, board, instance)
-    try:
-        known = fw.parameters()
-        files = [parm] + ([p for p in sorted(PARAMS_DIR.glob("*.parm"))
-                           if ("tricopter" in p.stem) == bool(a.n_servos)])
-        for f in files:  # every shipped file of this frame class, and the one loaded
-            names = [ln.split(",")[0] for ln in f.read_text().splitlines()
-                     if ln and not ln.startswith("#")]
-            unknown = [k for k in names if k not in known]
-            assert not unknown, f"{f.name}: the firmware has no parameter {unknown}"
-        loaded = dict(ln.split(",") for ln in parm.read_text().splitlines()
-                      if ln and not ln.startswith("#"))
-        for k in ("SIM_GPS1_NOISE", "SIM_GPS1_LAG_MS", "FRAME_CLASS", "MOT_THST_HOVER"):
-            assert known[k] == pytest.approx(float(loaded[k]), rel=1e-6), k
-        assert known["SIM_SPEEDUP"] == SPEEDUP and known["FS_GCS_ENABLE"] == 0  # bench
-        if board == "ideal":
-            assert known["RNGFND1_TYPE"] == 100 and "BATT_CAPACITY" not in known
-        _fly(fw)
-    finally:
-        status = fw.close()
-    assert status == 0, fw.server_log.read_text()
-    # both sides ended; the firmware's folder (its parameter files, log, .BIN) kept
-    fw_dir = fw.run / "ardupilot"
-    assert (fw_dir / f"{airframe}.parm").read_text() == parm.read_text()
+    parm = shipped_file(airframe) if board == "pixhawk" else None
+    status, said, run, wall = _fly(tmp_path, airframe, board, instance)
+    # flown to the end: only 003's 1 cm/s touchdown fails (ArduCopter lands at >= 30 cm/s)
+    assert status == 1, said
+    assert "mission path: failed requirements" in said and "Traceback" not in said, said
+    summary = json.loads((run / "summary.json").read_text())
+    reqs = {r["name"]: r for r in summary["requirements"]}
+    failed = {k for k, r in reqs.items() if not r["passed"]}
+    fw_dir = run / "ardupilot"
+    # the firmware's own parameter list knows every name it was given, and the shipped
+    # files' of this frame class; the loaded values are the files'
+    known = dict(ln.split(",") for ln in (fw_dir / "parameters.csv").read_text()
+                 .splitlines()[1:])
+    assert len(known) > 1000 and summary["ardupilot_mission"]["unknown_parameters"] == []
+    files = sorted(fw_dir.glob("*.parm")) + [p for p in sorted(PARAMS_DIR.glob("*.parm"))
+                                              if ("tricopter" in p.stem) == bool(a.n_servos)]
+    for f in files:
+        unknown = [k for k in _names(f.read_text()) if k not in known]
+        assert not unknown, f"{f.name}: the firmware has no parameter {unknown}"
+    loaded_text = (fw_dir / f"{airframe}.parm").read_text()
+    if parm is not None:
+        assert loaded_text == parm.read_text()
+    else:
+        assert loaded_text == render_sitl_parameters(a, load_profile(board))
+    loaded = dict(ln.split(",") for ln in loaded_text.splitlines()
+                  if ln and not ln.startswith("#"))
+    for k in ("SIM_GPS1_NOISE", "SIM_GPS1_LAG_MS", "SIM_BARO_RND", "FRAME_CLASS",
+              "MOT_THST_HOVER"):
+        assert float(known[k]) == pytest.approx(float(loaded[k]), rel=1e-6, abs=1e-7), k
+    assert float(known["SIM_SPEEDUP"]) == SPEEDUP and float(known["FS_GCS_ENABLE"]) == 0
+    assert float(known["LAND_SPEED"]) == 30 and float(known["WP_YAW_BEHAVIOR"]) == 0
+    if board == "ideal":
+        assert float(known["RNGFND1_TYPE"]) == 100 and "BATT_CAPACITY" not in known
+    # the firmware disarmed it itself after landing (its landing detector), then the
+    # session ended: both processes gone, its folder (files, log, .BIN) kept
+    ev = summary["ardupilot_mission"]["events"]
+    assert ev["disarmed_by_firmware"] is True and ev["disarmed_s"] > ev["armed_s"]
+    assert summary["disarmed_s"] > summary["armed_s"] + 20.0
+    assert summary["ardupilot"]["exited_by_itself"] is False
     assert list((fw_dir / "logs").glob("*.BIN")) and (fw_dir / LOG_NAME).is_file()
-    assert json.loads((fw.run / "summary.json").read_text())["ardupilot"][
-        "exited_by_itself"] is False
-    wall = time.monotonic() - t0
-    summary = json.loads((fw.run / "summary.json").read_text())
     c = summary["session"]["counters"]
-    truth = _truth(fw.run)
-    (tmp_path / "measured.json").write_text(json.dumps({"wall_s": wall, **truth, **c}))
-    print(f"\n{airframe} ({board}): {wall:.1f} s wall, {json.dumps(truth)}, {c}")
+    legs = _legs(run, summary["segments"])
+    ekf = summary["ekf_vs_truth"]
+    measured = {"wall_s": wall, **legs, **{k: r["value"] for k, r in reqs.items()},
+                **{k: v for k, v in ekf.items() if isinstance(v, float)}, **c}
+    (tmp_path / "measured.json").write_text(json.dumps(measured))
+    print(f"\n{airframe} ({board}): {wall:.1f} s wall, {json.dumps(measured)}")
     # every frame the next count, answered once: none lost, re-sent, late or restarted
-    assert c["frames"] > 1200 * 20, c
+    assert c["frames"] > 1200 * 60, c
     assert c["missed"] == c["duplicates"] == c["out_of_order"] == c["resets"] == 0, c
     assert c["bad_size"] == c["bad_magic"] == c["bad_frame_rate"] == 0, c
-    t = read_time(fw.run)
+    t = read_time(run)
     assert np.all(np.diff(t) > 0)
+    # the touchdown: ArduCopter's LAND_SPEED floor of 30 cm/s, not 003's 1 cm/s
+    td = reqs["touchdown_speed"]
+    assert not td["passed"] and 0.1 < td["value"] < 0.45, td
+    assert "fails by design" in summary["ardupilot_mission"]["touchdown_note"]
     # copterlab's own state climbed and flew the legs, not only the EKF's
-    tol = 1.0 if board == "ideal" else 3.0  # pixhawk: SIM_GPS1_NOISE 0.7 m, its origin too
-    assert truth["max_altitude_m"] >= 0.9 * TARGET_M, truth
-    assert truth["hover_altitude_error_m"] < 0.5 * tol, truth
-    assert truth["transit_samples"] > 100, truth  # the legs were flown at altitude
-    assert truth["leg_altitude_error_max_m"] < tol, truth
-    assert truth["north_leg_end_error_m"] < tol, truth
-    assert truth["cross_track_max_m"] < tol, truth
-    assert truth["touchdown_from_start_m"] < tol, truth
-    assert abs(truth["final_altitude_m"]) < 0.05, truth  # back on the ground
-    assert Path(fw.run / "log.ulg").is_file()
+    tol = 0.2 if board == "ideal" else 1.0  # pixhawk: SIM_GPS1_NOISE 0.7 m in the EKF
+    assert legs["max_altitude_m"] >= 0.9 * TARGET_M, legs
+    assert reqs["hover_altitude_error_max"]["value"] < (0.1 if board == "ideal" else 0.3)
+    for j in (1, 2):
+        assert legs[f"leg{j}_samples"] > 300, legs  # 5 m at 1 m/s, logged at 100 Hz
+        assert legs[f"leg{j}_cross_track_max_m"] < tol, legs
+        assert legs[f"leg{j}_end_error_m"] < tol, legs
+        assert legs[f"leg{j}_altitude_error_max_m"] < 0.5 * tol + 0.1, legs
+    # fly's cross-track error is 3-D (the line at 1 m): the horizontal one and the height
+    h = max(legs["leg1_cross_track_max_m"], legs["leg2_cross_track_max_m"])
+    v = max(legs["leg1_altitude_error_max_m"], legs["leg2_altitude_error_max_m"])
+    assert h - 1e-9 <= reqs["cross_track_error"]["value"] <= np.hypot(h, v) + 1e-9
+    assert reqs["yaw_error"]["passed"], reqs["yaw_error"]  # the turn 90 deg left
+    assert reqs["ground_contact_before_landing"]["passed"] and reqs["max_tilt"]["passed"]
+    assert abs(legs["final_altitude_m"] - legs["resting_altitude_m"]) < 0.05  # landed
+    if board == "ideal":  # an error-free board: ArduPilot meets the rest of 003's limits
+        assert failed == {"touchdown_speed"}, failed
+    # the firmware's EKF3 beside the truth, from its own DataFlash log
+    assert ekf["samples"] > 200 and (run / "ekf_vs_truth.csv").is_file()
+    assert ekf["pos_horizontal_rms_m"] < tol and ekf["pos_d_rms_m"] < 0.5
+    assert ekf["roll_rms_deg"] < 2.0 and ekf["pitch_rms_deg"] < 2.0
+    assert ekf["yaw_rms_deg"] < 5.0
+    assert abs(ekf["clock_offset_s"]) < 0.1
+    assert Path(run / "log.ulg").is_file()
 
 
 def read_time(run: Path) -> np.ndarray:

@@ -245,6 +245,18 @@ def _mission_result(auto, vehicle, fw, session, died) -> tuple[dict, list]:
                armed_s=t_arm, disarmed_s=end, clock_offset_s=offset,
                ekf_vs_truth=ekf | {"file": "ekf_vs_truth.csv", "bin": str(
                    bin_path.relative_to(fw.folder))})
+    if vehicle.airframe.has_propulsion:  # the energy of the judged span, copterlab's pack
+        from copterlab.dynamics import pack_params
+        from copterlab.sim.core import electrical_columns
+
+        el = electrical_columns(vehicle.airframe, f.states, f.inputs,
+                                pack_params(vehicle.airframe))
+        m = (f.time_s >= segs[0][1]) & (f.time_s <= segs[-1][2])
+        pw = el["battery_v"][m] * el["battery_a"][m]
+        tm = f.time_s[m]
+        out["energy_used_j"] = float(np.sum(0.5 * (pw[1:] + pw[:-1]) * np.diff(tm)))
+        out["charge_used_mah"] = float(el["battery_used_mah"][m][-1]
+                                       - el["battery_used_mah"][m][0])
     td = next((r for r in reqs if r.name == "touchdown_speed"), None)
     if td is not None and not td.passed:
         out["ardupilot_mission"]["touchdown_note"] = (
