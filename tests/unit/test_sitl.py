@@ -209,8 +209,9 @@ def test_shipped_parameter_files_are_what_the_exporter_writes(name):
     assert float(values["SIM_BARO_RND"]) == 0.10 and float(values["SIM_MAG_RND"]) == 2.0
     assert values["FRAME_CLASS"] == ("7" if a.n_servos else "1")
     # ArduPilot 4.7-dev's names (its parameter list: tests/validation/test_sitl_ardupilot.py)
+    # SIM_GPS1_NOISE: this firmware's sine on the GPS height, sqrt(2) x the vertical 1.4 m
     assert (values["SIM_GPS1_NOISE"], values["SIM_GPS1_HZ"], values["SIM_GPS1_LAG_MS"]) == \
-        ("0.7", "5", "110")
+        ("1.9799", "5", "110")
     assert not [k for k in values if k.startswith(("SIM_GPS_", "BATT_"))]
     assert "ArduPilot Copter 4.7-dev (master 9070097)" in text.splitlines()[0]
     funcs = {int(k[5:-9]): int(v) for k, v in values.items() if k.endswith("_FUNCTION")}

@@ -205,7 +205,7 @@ def test_arducopter_flies_path_in_auto_and_lands(mavutil, tmp_path, airframe, bo
     assert not td["passed"] and 0.1 < td["value"] < 0.45, td
     assert "fails by design" in summary["ardupilot_mission"]["touchdown_note"]
     # copterlab's own state climbed and flew the legs, not only the EKF's
-    tol = 0.2 if board == "ideal" else 1.0  # pixhawk: SIM_GPS1_NOISE 0.7 m in the EKF
+    tol = 0.2 if board == "ideal" else 1.0  # pixhawk: the baro's and GPS height's noise
     assert legs["max_altitude_m"] >= 0.9 * TARGET_M, legs
     assert reqs["hover_altitude_error_max"]["value"] < (0.1 if board == "ideal" else 0.3)
     for j in (1, 2):

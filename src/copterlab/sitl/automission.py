@@ -418,7 +418,7 @@ def judge(the_plan: Plan, timeline: list[tuple[float, float]], airframe, time_s,
     flight), the compiled mission re-timed to ``timeline``: (results, passed, the
     re-timed segment table, the log's end judged)."""
     from copterlab.airframe.model import IDX_POS, IDX_QUAT, IDX_VEL
-    from copterlab.dynamics import gear_penetration, pack_params
+    from copterlab.dynamics import gear_penetration, pack_params, state_of_charge
     from copterlab.frames import quats_to_euler
     from copterlab.missions import evaluate_requirements
     from copterlab.missions.reference import reference_series
@@ -444,11 +444,15 @@ def judge(the_plan: Plan, timeline: list[tuple[float, float]], airframe, time_s,
     ref = reference_series(tau, c.Rp)
     P = pack_params(airframe)
     pen = np.array([gear_penetration(xi, P) for xi in x])
+    soc = reserve = None
+    if airframe.has_propulsion:  # copterlab's pack, which the firmware does not see
+        soc = np.array([state_of_charge(xi, P) for xi in x])
+        reserve = airframe.propulsion.reserve_fraction
     retimed = dataclasses.replace(c, segments=segs, land_start_s=land_start,
                                   duration_s=end)
     reqs = evaluate_requirements(
         mission, retimed, time_s=t, pos_ned=x[:, IDX_POS:IDX_POS + 3],
         vel_ned=x[:, IDX_VEL:IDX_VEL + 3],
         euler_rad=quats_to_euler(np.ascontiguousarray(x[:, IDX_QUAT:IDX_QUAT + 4])),
-        ref=ref, gear_penetration_m=pen)
+        ref=ref, gear_penetration_m=pen, soc=soc, reserve_fraction=reserve)
     return reqs, all(r.passed for r in reqs), segs, float(t[-1]) if t.size else 0.0

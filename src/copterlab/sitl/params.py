@@ -8,10 +8,13 @@ plus what the SITL session needs:
   servo Motor7 = 39; outputs the table does not use, 0), and the ESC calibration range
   (``MOT_PWM_MIN``/``MOT_PWM_MAX``) the table reads throttle with;
 * ArduPilot builds its GPS, barometer and compass from the reply's truth, so the
-  profile's noise goes to its simulator: ``SIM_GPS1_NOISE`` (the horizontal 1σ, m),
-  ``SIM_GPS1_HZ``, ``SIM_GPS1_LAG_MS``, ``SIM_BARO_RND`` (m), ``SIM_MAG_RND`` (mGauss =
-  1e-7 T); the IMU noise is copterlab's (``--sensors``), so ``SIM_GYR*_RND`` and
-  ``SIM_ACC*_RND`` are 0 and it is not added twice;
+  profile's noise goes to its simulator where it has a place: ``SIM_GPS1_NOISE`` (in
+  this firmware the amplitude of a slow sine, period 12.6 s, on the GPS *height* only:
+  √2 times the profile's vertical 1σ, the same RMS; its GPS has no horizontal noise
+  parameter, so the horizontal noise does not reach it), ``SIM_GPS1_HZ``,
+  ``SIM_GPS1_LAG_MS``, ``SIM_BARO_RND`` (m), ``SIM_MAG_RND`` (mGauss = 1e-7 T); the IMU
+  noise is copterlab's (``--sensors``), so ``SIM_GYR*_RND`` and ``SIM_ACC*_RND`` are 0
+  and it is not added twice;
 * a profile with a rangefinder: ``RNGFND1_TYPE`` 100 (SITL: the reply's ``rng_1``),
   pointing down, with its range limits ``RNGFND1_MIN``/``RNGFND1_MAX`` (m);
 * ``SIM_BATT_VOLTAGE`` a full pack, ``SIM_BATT_CAP_AH`` the capacity; the exporter's
@@ -27,6 +30,7 @@ there, and ``RNGFND1_MIN_CM``/``_MAX_CM`` are ``RNGFND1_MIN``/``_MAX`` in metres
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from copterlab.airframe.model import Airframe
@@ -82,7 +86,8 @@ def sitl_parameters(airframe: Airframe, profile: SensorProfile, output_map=None
     for name in ("SIM_GYR1_RND", "SIM_GYR2_RND", "SIM_ACC1_RND", "SIM_ACC2_RND"):
         put(name, 0.0)
     g, b, m, r = profile.gps, profile.baro, profile.mag, profile.rangefinder
-    put("SIM_GPS1_NOISE", g.pos_noise_m[0] if g else 0.0)
+    # SIM_GPS1_NOISE: a sine's amplitude on the height; sqrt(2) sigma has sigma's RMS
+    put("SIM_GPS1_NOISE", round(math.sqrt(2.0) * g.pos_noise_m[1], 4) if g else 0.0)
     if g and g.rate_hz:
         put("SIM_GPS1_HZ", g.rate_hz, True)
     put("SIM_GPS1_LAG_MS", round(1000.0 * g.latency_s) if g else 0, True)
