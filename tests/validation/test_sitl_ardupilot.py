@@ -235,3 +235,43 @@ def read_time(run: Path) -> np.ndarray:
     from copterlab.io import read_log
 
     return read_log(run / "log.csv")["time_s"]
+
+
+PREARM = """
+import sys
+from copterlab.sitl import automission as am
+plan = am.plan
+def with_bad_rc(*a, **k):  # a parameter the firmware's pre-arm checks refuse
+    p = plan(*a, **k)
+    p.params["RC3_MIN"] = 1600  # above RC3_TRIM (1500)
+    return p
+am.plan = with_bad_rc
+from copterlab.cli import app
+sys.argv = ["copterlab", *sys.argv[1:]]
+app()
+"""
+
+
+def test_a_pre_arm_failure_is_one_line_quoting_arducopter(mavutil, tmp_path):
+    run = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-c", PREARM, "sitl", "--ardupilot", BIN, "--port",
+                        "9122", "--speedup", str(SPEEDUP), "--mission", "path", "--out",
+                        str(run)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 2, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("copterlab: --mission path: ArduPilot refused to arm"), last
+    assert "RC3_MIN is greater than RC3_TRIM" in last and "run folder" in last, last
+    assert "Traceback" not in r.stderr
+    # both processes ended, the run folder kept with the firmware's folder in it
+    s = json.loads((run / "summary.json").read_text())
+    assert s["exit_status"] == "error" and s["ardupilot"]["exited_by_itself"] is False
+    assert (run / "ardupilot" / "parameters.csv").is_file() and (run / "log.csv").is_file()
+    left = []  # no firmware left on its ports (Linux: every process's command line)
+    for c in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            argv = c.read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if argv and argv[0].endswith(b"arducopter") and b"12" in argv and b"-I" in argv:
+            left.append(c.parent.name)
+    assert not left, left
