@@ -54,12 +54,18 @@ def test_hover_lands_after_the_mission_and_circle_is_loiter_turns():
     assert p.items[2].params[0] == pytest.approx(120.0)
     assert p.judged_until_item == 3 and p.items[3].segment is None  # not judged
     c = am.plan(load_mission("circle"), H_REST)
-    turns = c.items[2]
-    assert turns.command == am.NAV_LOITER_TURNS
-    # 2 m to the right of north, clockwise (radius > 0), 68 s at 0.5 m/s: 2.7 laps -> 3
-    assert (turns.n_m, turns.e_m) == pytest.approx((0.0, 2.0), abs=1e-9)
-    assert turns.params[0] == 3 and turns.params[2] == pytest.approx(2.0)
-    assert c.params["CIRCLE_RATE"] == pytest.approx(math.degrees(0.5 / 2.0), abs=1e-3)
+    assert c.items[2].command == am.DO_CHANGE_SPEED and c.items[2].params[1] == 0.5
+    pts = [it for it in c.items if it.command == am.NAV_SPLINE_WAYPOINT]
+    assert {it.segment for it in pts} == {1} and c.items[-1].command == am.NAV_LAND
+    # on the 2 m circle about (0, 2) m (2 m right of north), clockwise seen from above,
+    # every 15 degrees or less, 0.5 m/s x (60 s + one 4 s ramp) = 32 m of arc
+    centre = np.array([0.0, 2.0])
+    p = np.array([[it.n_m, it.e_m] for it in pts])
+    assert np.hypot(*(p - centre).T) == pytest.approx(2.0, abs=1e-9)
+    th = np.unwrap(np.arctan2(p[:, 1] - 2.0, p[:, 0]))
+    step = np.diff(np.concatenate([[-np.pi / 2], th]))  # from the start, due west of the centre
+    assert np.all(step > 0) and np.all(step <= math.pi / 12 + 1e-9)  # clockwise
+    assert 2.0 * (th[-1] + np.pi / 2) == pytest.approx(0.5 * 64.0, rel=1e-9)
 
 
 def test_endurance_is_refused_in_one_line():
@@ -286,3 +292,19 @@ def test_firmware_exiting_before_the_link_is_quoted(tmp_path):
     assert '"Unknown model JSON"' in last and "run folder run kept" in last
     assert (tmp_path / "run" / "ardupilot" / "arducopter.log").is_file()
     assert "Traceback" not in r.stderr
+
+
+def test_a_mission_that_ends_hovering_is_judged_to_its_landing_start():
+    from copterlab.airframe import load_airframe
+    from copterlab.airframe.model import IDX_POS
+    from copterlab.sitl.vehicle import ground_state
+
+    a = load_airframe("tricopter")
+    p = am.plan(load_mission("hover"), -ground_state(a, [0.0])[IDX_POS + 2])
+    tl = [(43.0887, 47.5362), (47.5362, 169.696444)]  # as flown; the end between samples
+    t, X = _flight(p, tl, a)
+    reqs, passed, segs, judged_to = am.judge(p, tl, a, t, X)
+    got = {r.name: r for r in reqs}
+    assert got["mission_completed"].passed, got["mission_completed"]
+    assert judged_to == pytest.approx(169.70) and passed
+    assert got["hover_altitude_error_max"].value == pytest.approx(0.0, abs=1e-6)

@@ -4,12 +4,12 @@
 * :func:`plan` converts a mission (:mod:`copterlab.missions`) to ArduPilot mission items
   (``MISSION_ITEM_INT``, altitudes above home): a takeoff is ``NAV_TAKEOFF``, a hover
   ``NAV_LOITER_TIME`` where it is, a goto ``DO_CHANGE_SPEED`` then ``NAV_WAYPOINT``, a
-  yaw turn ``NAV_LOITER_TIME`` for the turn's time with ``CONDITION_YAW`` (absolute
-  heading, the turn's rate and direction), a circle ``NAV_LOITER_TURNS`` about its
-  centre (whole turns covering its time at speed; ``CIRCLE_RATE`` its angular speed),
-  a land ``NAV_LAND``; a mission that ends hovering gets a ``NAV_LAND`` after it, not
-  judged. Each flown segment is one navigation item, so the firmware's ``CMD`` log
-  gives the segments as flown. Refused: a mission flown until the battery reserve
+  yaw turn ``CONDITION_YAW`` (absolute heading, the turn's rate and direction) with
+  ``NAV_LOITER_TIME`` for the turn's time, a circle ``DO_CHANGE_SPEED`` then
+  ``NAV_SPLINE_WAYPOINT`` every 15 degrees along its arc, a land ``NAV_LAND``; a mission
+  that ends hovering gets a ``NAV_LAND`` after it, not judged. A segment starts with
+  its first navigation item, so the firmware's "Mission: N" messages give the
+  segments as flown. Refused: a mission flown until the battery reserve
   (this firmware's JSON interface has no battery), one that starts in the air.
 * :class:`AutoFlight` drives the firmware over MAVLink (pymavlink) in a thread beside
   the server: streams, the parameter list, a 3D fix, home, the upload, GUIDED, arm,
@@ -35,6 +35,8 @@ from copterlab.errors import InputError
 
 # MAVLink command ids (common.xml)
 NAV_WAYPOINT, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_LAND, NAV_TAKEOFF = 16, 18, 19, 21, 22
+NAV_SPLINE_WAYPOINT = 82
+CIRCLE_STEP_RAD = math.pi / 12  # spline waypoints on a circle every 15 degrees
 CONDITION_YAW, DO_CHANGE_SPEED = 115, 178
 FRAME_REL_ALT = 6  # MAV_FRAME_GLOBAL_RELATIVE_ALT (the _INT variant in MISSION_ITEM_INT)
 COPTER_AUTO, COPTER_GUIDED = 3, 4
@@ -98,7 +100,10 @@ def plan(mission, start_altitude_m: float) -> Plan:
     from copterlab.missions.reference import (
         CI_CE,
         CI_CN,
+        CI_DIR,
         CI_R,
+        CI_RAMP,
+        CI_THETA0,
         CI_V,
         SB_YAW0,
         YW_YAW1,
@@ -133,13 +138,20 @@ def plan(mission, start_altitude_m: float) -> Plan:
                                               -1 if turn < 0 else 1, 0)))
             items.append(Item(NAV_LOITER_TIME, (t1 - t0, 0, 0, 0), n, e, alt, i))
         elif isinstance(seg, Circle):
+            # spline waypoints on the circle at the circle's speed: this firmware's
+            # NAV_LOITER_TURNS flew the 2 m circle at 0.70 m/s (20 deg/s, CIRCLE_RATE's
+            # default) with CIRCLE_RATE 14.3 loaded (docs/sitl.md)
             blk = c.block(i)
-            r, v = float(blk[CI_R]), float(blk[CI_V])
-            turns = max(1, math.ceil((t1 - t0) * v / (2 * math.pi * r) - 1e-6))
-            params["CIRCLE_RATE"] = round(math.degrees(v / r), 3)
-            cw = seg.direction == "cw"
-            items.append(Item(NAV_LOITER_TURNS, (turns, 0, r if cw else -r, 0),
-                              float(blk[CI_CN]), float(blk[CI_CE]), alt, i))
+            r, v, tr = float(blk[CI_R]), float(blk[CI_V]), float(blk[CI_RAMP])
+            arc = v * (t1 - t0 - tr)  # the ramps' mean speed is v / 2
+            step = CIRCLE_STEP_RAD * r
+            k_n = max(2, math.ceil(arc / step - 1e-9))
+            items.append(Item(DO_CHANGE_SPEED, (1, v, -1, 0)))
+            for k in range(1, k_n + 1):
+                th = float(blk[CI_THETA0]) + float(blk[CI_DIR]) * (arc * k / k_n) / r
+                items.append(Item(NAV_SPLINE_WAYPOINT, n_m=float(blk[CI_CN]) + r * math.cos(th),
+                                  e_m=float(blk[CI_CE]) + r * math.sin(th), alt_m=alt,
+                                  segment=i))
         elif isinstance(seg, Land):
             params["LAND_SPEED"] = max(LAND_SPEED_MIN_CM_S,
                                        round(100 * seg.final_approach_m_s))
@@ -394,7 +406,10 @@ def flown_timeline(the_plan: Plan, msg: dict, offset_s: float, start_s: float,
         tc = float(t) + offset_s
         if hit and start_s - 1e-6 <= tc <= end_s:
             started.setdefault(int(hit.group(1)), tc)
-    seg_item = {it.segment: k for k, it in enumerate(the_plan.items) if it.segment is not None}
+    seg_item: dict[int, int] = {}  # a segment's first navigation item
+    for k, it in enumerate(the_plan.items):
+        if it.segment is not None:
+            seg_item.setdefault(it.segment, k)
     n = len(the_plan.compiled.segments)
     starts = []
     for i in range(n):
@@ -428,8 +443,8 @@ def judge(the_plan: Plan, timeline: list[tuple[float, float]], airframe, time_s,
     segs = tuple((k, a, b) for (k, _, _), (a, b) in zip(c.segments, timeline, strict=True))
     land_start = next((a for k, a, _ in segs if k == "land"), None)
     end = segs[-1][2]
-    if mission.land is None:
-        keep = time_s <= end
+    if mission.land is None:  # up to the landing's start: the first sample at or after it
+        keep = np.arange(np.asarray(time_s).size) <= np.searchsorted(time_s, end)
     else:
         keep = np.ones(time_s.size, dtype=bool)
     t = np.asarray(time_s)[keep]
