@@ -94,7 +94,7 @@ def sitl_cmd(
                 f"datagrams; run folder {run_dir}")
         if result is not None and not as_json:
             for r in result.get("requirements", []):
-                v = "-" if r["value"] is None else f"{r['value']:.4g}"
+                v = "-" if r["value"] is None else f"{r['value']:.5g}"
                 err(f"{'pass' if r['passed'] else 'FAIL'}  {r['name']}: {v} "
                     f"{r['sense']} {r['limit']:g} {r['unit']}")
             note = result.get("ardupilot_mission", {}).get("touchdown_note")
