@@ -512,6 +512,12 @@ def write_report(run_dir: str | Path, *, figures: Sequence[str | Path] | None = 
             _kv_table(summary.get("airframe_info") or {}, "airframe"),
             "</div><div><h2>Controller</h2>",
             _kv_table(summary.get("controller_info") or {}, "controller"), "</div></div>"]
+    ekf = summary.get("ekf_vs_truth")
+    if isinstance(ekf, dict) and ekf:  # a sitl --mission run: ArduPilot's EKF3 (docs/sitl.md)
+        body += ["<h2>The autopilot's estimate beside the truth</h2>",
+                 '<p class="meta">ArduPilot\'s EKF3 (XKF1 core 0) and ATT from its DataFlash '
+                 "log against copterlab's state, arming to disarm; every sample in "
+                 "ekf_vs_truth.csv</p>", _kv_table(ekf, "ekf-vs-truth")]
     segs = summary_segments(summary)
     if segs:
         rows = "".join(f'<tr><td>{_e(k)}</td><td class="num">{t0:.3f}</td>'

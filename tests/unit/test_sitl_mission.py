@@ -308,3 +308,22 @@ def test_a_mission_that_ends_hovering_is_judged_to_its_landing_start():
     assert got["mission_completed"].passed, got["mission_completed"]
     assert judged_to == pytest.approx(169.70) and passed
     assert got["hover_altitude_error_max"].value == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.slow  # flies 0.05 s of simulate (its kernels compile on a cold cache)
+def test_the_report_of_a_sitl_mission_run_has_the_ekf_section(tmp_path):
+    import json
+
+    from copterlab.report import write_report
+    from copterlab.tasks.flights import simulate
+
+    run = tmp_path / "run"
+    simulate(airframe="tricopter", duration_s=0.05, out=run)
+    s = json.loads((run / "summary.json").read_text())
+    (run / "summary.json").write_text(json.dumps(s | {"ekf_vs_truth": {
+        "pos_horizontal_rms_m": 0.0335, "yaw_rms_deg": 1.55, "file": "ekf_vs_truth.csv"}}))
+    html = write_report(run).read_text()
+    assert "The autopilot's estimate beside the truth" in html
+    assert 'id="ekf-vs-truth"' in html and "pos_horizontal_rms_m" in html and "0.0335" in html
+    (run / "summary.json").write_text(json.dumps(s))  # a run without it: no section
+    assert 'id="ekf-vs-truth"' not in write_report(run).read_text()
