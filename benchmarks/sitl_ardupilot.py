@@ -115,7 +115,7 @@ def main() -> None:
         print(f"board {b}: done, load {_load()}", flush=True)
     flies = {b: _fly(a.airframe, a.mission, b, folder) for b in boards}
     print(f"load average after: {_load()}\n")
-    print("| --speedup | achieved (sim s / wall s) | frames/s | sim time (s) | wall (s) | "
+    print("| --speedup | achieved (sim s per wall s) | frames/s | sim time (s) | wall (s) | "
           "missed, duplicate, out of order |")
     print("|---|---|---|---|---|---|")
     for r in rows:
@@ -123,14 +123,14 @@ def main() -> None:
         print(f"| {r['speedup']:g} | {r['achieved']:.2f} | {r['frames_per_s']:.0f} | "
               f"{r['sim_time_s']:.1f} | {r['busy_s']:.1f} | {c['missed']}, "
               f"{c['duplicates']}, {c['out_of_order']} |")
-    print("\n| board | EKF3 horizontal RMS / max (m) | down RMS / max (m) | roll RMS (deg) | "
-          "pitch RMS (deg) | yaw RMS / max (deg) | samples |")
+    print("\n| board | EKF3 horizontal RMS (max), m | down RMS (max), m | roll RMS (deg) | "
+          "pitch RMS (deg) | yaw RMS (max), deg | samples |")
     print("|---|---|---|---|---|---|---|")
     for b, r in by_board.items():
         e = r["ekf"]
-        print(f"| `{b}` | {e['pos_horizontal_rms_m']:.3f} / {e['pos_horizontal_max_m']:.3f} | "
-              f"{e['pos_d_rms_m']:.3f} / {e['pos_d_max_m']:.3f} | {e['roll_rms_deg']:.2f} | "
-              f"{e['pitch_rms_deg']:.2f} | {e['yaw_rms_deg']:.2f} / {e['yaw_max_deg']:.2f} | "
+        print(f"| `{b}` | {e['pos_horizontal_rms_m']:.3f} ({e['pos_horizontal_max_m']:.3f}) | "
+              f"{e['pos_d_rms_m']:.3f} ({e['pos_d_max_m']:.3f}) | {e['roll_rms_deg']:.2f} | "
+              f"{e['pitch_rms_deg']:.2f} | {e['yaw_rms_deg']:.2f} ({e['yaw_max_deg']:.2f}) | "
               f"{e['samples']} |")
     names = list(flies[boards[0]]["requirements"])
     print(f"\n| {a.mission} on {a.airframe} | "

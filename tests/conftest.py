@@ -111,6 +111,7 @@ SLOW: dict[str, str] = {
 # whole command's time and memory.
 SERIAL: dict[str, str] = {
     "tests/unit/test_sitl.py": "sitl-ports",
+    "tests/unit/test_sitl_mission.py": "sitl-ports",
     "tests/validation/test_sitl_udp.py": "sitl-ports",
     "tests/validation/test_sitl_ardupilot.py": "sitl-ports",
     "tests/fuzz/test_fuzz_sitl.py": "sitl-ports",
