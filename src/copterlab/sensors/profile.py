@@ -88,6 +88,7 @@ class Gps:
     wander_m: tuple[float, float] = (0.0, 0.0)  # σ of the Gauss–Markov position error
     wander_tau_s: float = 300.0
     outages_s: tuple[tuple[float, float], ...] = ()  # no fix from t0 to t1
+    mode: str = ""  # the receiver's fix mode ("" single point; "rtk_fixed", "rtk_float")
 
 
 @dataclass(frozen=True)
@@ -134,6 +135,9 @@ class SensorProfile:
     description: str = ""
     source: str = ""
     file: str | None = None
+    # the EKF's least GPS position (m) and velocity (m/s) σ (PX4's EKF2_GPS_P_NOISE and
+    # EKF2_GPS_V_NOISE); None: PX4's defaults (0.5, 0.3)
+    ekf_gps_noise: tuple[float, float] | None = None
 
     @property
     def sensors(self) -> tuple[str, ...]:
@@ -183,7 +187,12 @@ def profile_from_dict(d: Mapping[str, Any], *, file: str | None = None,
             if top.has(k):
                 top.fail(k, "an ideal profile lists no sensor tables")
         return ideal_profile(**common)
+    ekf = top.table("ekf", _EKF)
+    ekf_gps = None
+    if ekf is not None:
+        ekf_gps = (ekf.positive("gps_p_noise_m", 0.5), ekf.positive("gps_v_noise_m_s", 0.3))
     return SensorProfile(
+        ekf_gps_noise=ekf_gps,
         imu=_imu(top), baro=_opt(top, "baro", _BARO, _baro),
         gps=_opt(top, "gps", _GPS, _gps), mag=_opt(top, "mag", _MAG, _mag),
         rangefinder=_opt(top, "rangefinder", _RANGE, _range),
@@ -231,7 +240,12 @@ def _merge(base: dict, over: Mapping) -> dict:
 
 
 _TOP = ("name", "description", "source", "ideal", "imu", "baro", "gps", "mag",
-        "rangefinder", "esc")
+        "rangefinder", "esc", "ekf")
+_EKF = ("gps_p_noise_m", "gps_v_noise_m_s")
+# an RTK receiver's fix modes: each a [gps.MODE] table whose keys replace the [gps]
+# ones when `mode = "MODE"` selects it
+GPS_MODES = ("rtk_fixed", "rtk_float")
+_GPS_MODE_KEYS = ("pos_noise_m", "vel_noise_m_s", "wander_m", "wander_tau_s")
 _RATE = ("enabled", "rate_hz")
 _IMU = _RATE + ("lpf_hz", "lpf_order", "lever_arm_m", "gyro", "accel")
 _TRIAD_KEYS = ("noise_density", "bias_instability", "random_walk", "turn_on_bias", "range",
@@ -239,7 +253,7 @@ _TRIAD_KEYS = ("noise_density", "bias_instability", "random_walk", "turn_on_bias
 _BARO = _RATE + ("noise_m", "drift_m", "drift_tau_s", "resolution_m", "ground_effect_m",
                  "ground_effect_height_m")
 _GPS = _RATE + ("latency_s", "pos_noise_m", "vel_noise_m_s", "wander_m", "wander_tau_s",
-                "outages_s")
+                "outages_s", "mode") + GPS_MODES
 _MAG = _RATE + ("noise_t", "field_t", "declination_deg", "inclination_deg", "hard_iron_t",
                 "soft_iron", "resolution_t")
 _RANGE = _RATE + ("noise_m", "min_m", "max_m", "position_m")
@@ -349,6 +363,17 @@ def _baro(t: _Table) -> Baro:
 
 
 def _gps(t: _Table) -> Gps:
+    mode = t.string("mode", "")
+    modes = {m: t.table(m, _GPS_MODE_KEYS) for m in GPS_MODES}
+    if mode:
+        if mode not in GPS_MODES:
+            t.fail("mode", f"must be one of {', '.join(GPS_MODES)} (or absent: single "
+                   f"point), got {mode!r}")
+        if modes[mode] is None:
+            t.fail("mode", f"{mode!r} needs a [{t.key(mode)}] table with its accuracy")
+    # the selected mode's numbers replace the table's own
+    g = modes[mode] if mode else None
+    src = {k: (g if g is not None and g.has(k) else t) for k in _GPS_MODE_KEYS}
     rate = t.rate()
     lat = t.nonneg("latency_s", 0.0)
     if lat >= GPS_MAX_PENDING / rate:
@@ -366,10 +391,13 @@ def _gps(t: _Table) -> Gps:
             t.fail(f"outages_s.{i}", f"needs 0 <= start < end, got [{a:g}, {b:g}]")
         outages.append((a, b))
     return Gps(rate_hz=rate, latency_s=lat,
-               pos_noise_m=t.numbers("pos_noise_m", 2, (0.0, 0.0), nonneg=True),
-               vel_noise_m_s=t.numbers("vel_noise_m_s", 2, (0.0, 0.0), nonneg=True),
-               wander_m=t.numbers("wander_m", 2, (0.0, 0.0), nonneg=True),
-               wander_tau_s=t.positive("wander_tau_s", 300.0), outages_s=tuple(outages))
+               pos_noise_m=src["pos_noise_m"].numbers("pos_noise_m", 2, (0.0, 0.0),
+                                                      nonneg=True),
+               vel_noise_m_s=src["vel_noise_m_s"].numbers("vel_noise_m_s", 2, (0.0, 0.0),
+                                                          nonneg=True),
+               wander_m=src["wander_m"].numbers("wander_m", 2, (0.0, 0.0), nonneg=True),
+               wander_tau_s=src["wander_tau_s"].positive("wander_tau_s", 300.0),
+               outages_s=tuple(outages), mode=mode)
 
 
 def _mag(t: _Table) -> Mag:

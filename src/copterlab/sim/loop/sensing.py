@@ -33,7 +33,7 @@ LOOP_INIT_SIGMA = (0.5, 0.1, math.radians(1.0), math.radians(0.5), 0.2)
 
 # the estimator a board flies when none is named (docs/sensors.md)
 DEFAULT_ESTIMATOR = {"ideal": "truth", "pixhawk": "ekf", "pixhawk-lidar": "ekf",
-                     "kk2": "complementary", "kk": "complementary"}
+                     "pixhawk-rtk": "ekf", "kk2": "complementary", "kk": "complementary"}
 
 
 @dataclass(frozen=True)
@@ -55,8 +55,10 @@ class Sensing:
         check_seed(seed)
         SP = sensors_for_airframe(self.profile, airframe, dt=dt, seed=seed,
                                   duration_s=duration_s)
+        floor = {} if self.profile.ekf_gps_noise is None else {
+            "gps_sigma_floor": self.profile.ekf_gps_noise}
         return SP, pack_estimator(self.estimator, SP, self.profile,
-                                  init_sigma=LOOP_INIT_SIGMA)
+                                  init_sigma=LOOP_INIT_SIGMA, **floor)
 
     def pack_seeds(self, airframe, seeds, *, dt: float,
                    duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
