@@ -50,7 +50,8 @@ EST_RATES_B = tuple("est_" + c for c in RATES_B)
 EST_SD = ("sd_pos_n_m", "sd_pos_e_m", "sd_pos_d_m", "sd_vel_n_m_s", "sd_vel_e_m_s",
           "sd_vel_d_m_s", "sd_att_x_rad", "sd_att_y_rad", "sd_att_z_rad",
           "sd_gyro_bias_x_rad_s", "sd_gyro_bias_y_rad_s", "sd_gyro_bias_z_rad_s",
-          "sd_accel_bias_x_m_s2", "sd_accel_bias_y_m_s2", "sd_accel_bias_z_m_s2")
+          "sd_accel_bias_x_m_s2", "sd_accel_bias_y_m_s2", "sd_accel_bias_z_m_s2",
+          "sd_baro_bias_m", "sd_gps_wander_n_m", "sd_gps_wander_e_m", "sd_gps_wander_d_m")
 INNOVATION = ("innov_gps_pos_n_m", "innov_gps_pos_e_m", "innov_gps_pos_d_m",
               "innov_gps_vel_n_m_s", "innov_gps_vel_e_m_s", "innov_gps_vel_d_m_s",
               "innov_baro_m", "innov_heading_rad", "innov_range_m")
@@ -122,12 +123,15 @@ SCHEMA: tuple[ColumnSpec, ...] = (
          "roll", "pitch", "yaw", "body roll rate", "body pitch rate", "body yaw rate"),
         strict=True)),
     *(ColumnSpec(n, u, f"estimator's 1-sigma: {m}") for n, u, m in zip(
-        EST_SD, ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3 + ("m/s2",) * 3,
+        EST_SD, ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3 + ("m/s2",) * 3
+        + ("m",) * 4,
         ("position north", "position east", "position down", "velocity north",
          "velocity east", "velocity down", "attitude error about body x",
          "attitude error about body y", "attitude error about body z", "gyro bias x",
          "gyro bias y", "gyro bias z", "accelerometer bias x", "accelerometer bias y",
-         "accelerometer bias z"), strict=True)),
+         "accelerometer bias z", "barometer drift (bias) state",
+         "GPS position wander north", "GPS position wander east",
+         "GPS position wander down"), strict=True)),
     *(ColumnSpec(n, u, f"innovation (measured - predicted, last fused): {m}")
       for n, u, m in zip(INNOVATION, ("m",) * 3 + ("m/s",) * 3 + ("m", "rad", "m"),
                          ("GPS north", "GPS east", "GPS down", "GPS velocity north",

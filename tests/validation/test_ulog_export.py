@@ -65,10 +65,13 @@ def test_every_topic_and_field_is_there_with_its_px4_type(ulog):
     assert not ulog.file_corruption
     got = {d.name: d for d in ulog.data_list}
     # the tricopter preset has propulsion and a servo; and copterlab's own ring-state topic
-    assert set(got) == set(px4.FORMATS) | {"copterlab_vortex_ring"}
+    # (the estimator's and raw sensors' topics need a board: tests/validation/test_boards.py)
+    assert set(got) == (set(px4.FORMATS) - set(px4.BOARD_TOPICS)) | {"copterlab_vortex_ring"}
     ulog_type = {"uint64_t", "uint32_t", "uint16_t", "uint8_t", "int32_t", "float", "double",
                  "bool"}
     for name, fmt in px4.FORMATS.items():
+        if name in px4.BOARD_TOPICS:
+            continue
         types = {f.field_name: f.type_str for f in got[name].field_data}
         want = {}
         for f in fmt.fields:

@@ -230,6 +230,136 @@ _MSGS = {
     """,
 }
 
+# The estimator's and the raw sensors' topics (issue 32). Field names and types as in
+# PX4-Autopilot's msg/EstimatorInnovations.msg (commit 1ba1ad1f), EstimatorStatus.msg
+# (0d3e3621), SensorGps.msg (10324f3a) and SensorBaro.msg (303ff3ff), read during issue
+# 32: later than v1.15 where PX4 has added fields since (ULog is self-describing, so a
+# reader finds each by name). estimator_innovation_test_ratios has
+# estimator_innovations' format (PX4: "# TOPICS estimator_innovations
+# estimator_innovation_variances estimator_innovation_test_ratios").
+_INNOVATIONS = """
+        uint64 timestamp
+        uint64 timestamp_sample
+        float32[2] gps_hvel
+        float32 gps_vvel
+        float32[2] gps_hpos
+        float32 gps_vpos
+        float32[2] ev_hvel
+        float32 ev_vvel
+        float32[2] ev_hpos
+        float32 ev_vpos
+        float32 rng_vpos
+        float32 baro_vpos
+        float32[2] aux_hvel
+        float32 aux_vvel
+        float32[2] flow
+        float32[2] terr_flow
+        float32 heading
+        float32[3] mag_field
+        float32[2] drag
+        float32 airspeed
+        float32 beta
+        float32 hagl
+        float32 hagl_rate
+    """
+_MSGS["estimator_innovations"] = _INNOVATIONS
+_MSGS["estimator_innovation_test_ratios"] = _INNOVATIONS
+_MSGS["estimator_status"] = """
+        uint64 timestamp
+        uint64 timestamp_sample
+        float32[3] output_tracking_error
+        uint16 gps_check_fail_flags
+        uint64 control_mode_flags
+        uint32 filter_fault_flags
+        float32 pos_horiz_accuracy
+        float32 pos_vert_accuracy
+        float32 hdg_test_ratio
+        float32 vel_test_ratio
+        float32 pos_test_ratio
+        float32 hgt_test_ratio
+        float32 tas_test_ratio
+        float32 hagl_test_ratio
+        float32 beta_test_ratio
+        uint16 solution_status_flags
+        uint8 reset_count_vel_ne
+        uint8 reset_count_vel_d
+        uint8 reset_count_pos_ne
+        uint8 reset_count_pod_d
+        uint8 reset_count_quat
+        float32 time_slip
+        bool pre_flt_fail_innov_heading
+        bool pre_flt_fail_innov_height
+        bool pre_flt_fail_innov_pos_horiz
+        bool pre_flt_fail_innov_vel_horiz
+        bool pre_flt_fail_innov_vel_vert
+        bool pre_flt_fail_mag_field_disturbed
+        uint32 accel_device_id
+        uint32 gyro_device_id
+        uint32 baro_device_id
+        uint32 mag_device_id
+        uint8 health_flags
+        uint8 timeout_flags
+        float32 mag_inclination_deg
+        float32 mag_inclination_ref_deg
+        float32 mag_strength_gs
+        float32 mag_strength_ref_gs
+    """
+_MSGS["sensor_gps"] = """
+        uint64 timestamp
+        uint64 timestamp_sample
+        uint32 device_id
+        float64 latitude_deg
+        float64 longitude_deg
+        float64 altitude_msl_m
+        float64 altitude_ellipsoid_m
+        float32 s_variance_m_s
+        float32 c_variance_rad
+        uint8 fix_type
+        float32 eph
+        float32 epv
+        float32 hdop
+        float32 vdop
+        int32 noise_per_ms
+        uint16 automatic_gain_control
+        uint8 jamming_state
+        int32 jamming_indicator
+        uint8 spoofing_state
+        uint8 authentication_state
+        float32 vel_m_s
+        float32 vel_n_m_s
+        float32 vel_e_m_s
+        float32 vel_d_m_s
+        float32 cog_rad
+        bool vel_ned_valid
+        int32 timestamp_time_relative
+        uint64 time_utc_usec
+        uint8 satellites_used
+        uint32 system_error
+        float32 heading
+        float32 heading_offset
+        float32 heading_accuracy
+        float32 rtcm_injection_rate
+        uint8 selected_rtcm_instance
+        bool rtcm_crc_failed
+        uint8 rtcm_msg_used
+        float32 antenna_offset_x
+        float32 antenna_offset_y
+        float32 antenna_offset_z
+    """
+_MSGS["sensor_baro"] = """
+        uint64 timestamp
+        uint64 timestamp_sample
+        uint32 device_id
+        float32 pressure
+        float32 temperature
+        uint32 error_count
+    """
+
+# written only for a run with a board (its estimator's columns; the GPS and barometer
+# samples of --log-sensors)
+BOARD_TOPICS = ("estimator_innovations", "estimator_innovation_test_ratios",
+                "estimator_status", "sensor_gps", "sensor_baro")
+
 FORMATS: dict[str, MessageFormat] = {name: MessageFormat.px4(name, text)
                                      for name, text in _MSGS.items()}
 
@@ -245,5 +375,15 @@ ARM_DISARM_REASON_MISSION_START = 5
 ARM_DISARM_REASON_AUTO_DISARM_LAND = 7
 BATTERY_WARNING_NONE = 0
 BATTERY_WARNING_LOW = 1
+# sensor_gps.fix_type
+GPS_FIX_NONE = 1
+GPS_FIX_3D = 3
+GPS_FIX_RTK_FLOAT = 5
+GPS_FIX_RTK_FIXED = 6
+# estimator_status.control_mode_flags bits (CS_*) and solution_status_flags bits
+CS_TILT_ALIGN, CS_YAW_ALIGN, CS_GNSS_POS, CS_MAG_HDG, CS_IN_AIR = 0, 1, 2, 4, 7
+CS_BARO_HGT, CS_RNG_HGT, CS_GNSS_VEL = 9, 10, 44
+SOL_ATTITUDE, SOL_VEL_HORIZ, SOL_VEL_VERT, SOL_POS_HORIZ_REL = 0, 1, 2, 3
+SOL_POS_HORIZ_ABS, SOL_POS_VERT_ABS, SOL_POS_VERT_AGL = 4, 5, 6
 # MAVLink MAV_TYPE by rotor count (multirotors)
 MAV_TYPE_BY_ROTORS = {2: 0, 3: 15, 4: 2, 6: 13, 8: 14}  # 2 rotors: generic

@@ -304,18 +304,23 @@ def _ts(run: _Run, extra: dict) -> dict:
 
 
 def run_ulog(cols: dict, airframe: Airframe, *, summary: dict | None = None,
-             gains=None) -> ULogWriter:
+             gains=None, samples: dict | None = None) -> ULogWriter:
     """The ULog of a run: ``cols`` its log columns, ``summary`` its ``summary.json``
     (mission, controller, exit status, events, segments, requirements), ``gains`` the
-    cascade gains it flew with (default: the shipped ones).
+    cascade gains it flew with (default: the shipped ones), ``samples`` its sensor
+    samples (``--log-sensors``: sensor -> columns, :func:`read_sensor_samples`), which
+    give ``sensor_gps`` and ``sensor_baro``. A run with a board (its ``est_*`` and
+    ``sd_*`` columns) gets ``vehicle_local_position``'s eph/epv/evh/evv from the
+    estimator's σ, and ``estimator_innovations``, ``estimator_innovation_test_ratios``
+    and ``estimator_status``.
 
     A diverged run's huge or non-finite values are written as float32 casts them
     (±inf, NaN), without warnings."""
     with np.errstate(over="ignore", invalid="ignore"):
-        return _build(cols, airframe, summary or {}, gains)
+        return _build(cols, airframe, summary or {}, gains, samples or {})
 
 
-def _build(cols: dict, airframe: Airframe, s: dict, gains) -> ULogWriter:
+def _build(cols: dict, airframe: Airframe, s: dict, gains, samples: dict) -> ULogWriter:
     run = _run_from(cols, airframe)
     n, t_us, a = run.n, run.t_us, airframe
     w = ULogWriter(int(t_us[0]) if n else 0)
@@ -366,6 +371,7 @@ def _build(cols: dict, airframe: Airframe, s: dict, gains) -> ULogWriter:
         2 * (run.q[:, 0] * run.q[:, 3] + run.q[:, 1] * run.q[:, 2]),
         1 - 2 * (run.q[:, 2] ** 2 + run.q[:, 3] ** 2))
     alt = -pos[:, 2]
+    eph, epv, evh, evv = _accuracies(run)
     topic("vehicle_local_position", _ts(run, {
         "timestamp_sample": t_us, "xy_valid": one, "z_valid": one, "v_xy_valid": one,
         "v_z_valid": one, "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
@@ -378,8 +384,8 @@ def _build(cols: dict, airframe: Airframe, s: dict, gains) -> ULogWriter:
         "tilt_var": z, "xy_global": one, "z_global": one, "ref_timestamp": np.zeros(n),
         "ref_lat": np.full(n, HOME_LAT_DEG), "ref_lon": np.full(n, HOME_LON_DEG),
         "ref_alt": np.full(n, HOME_ALT_M), "dist_bottom": alt, "dist_bottom_var": z,
-        "dist_bottom_valid": one, "dist_bottom_sensor_bitfield": z, "eph": z, "epv": z,
-        "evh": z, "evv": z, "dead_reckoning": ~one, "vxy_max": z, "vz_max": z,
+        "dist_bottom_valid": one, "dist_bottom_sensor_bitfield": z, "eph": eph, "epv": epv,
+        "evh": evh, "evv": evv, "dead_reckoning": ~one, "vxy_max": z, "vz_max": z,
         "hagl_min": z, "hagl_max": z}))
     topic("vehicle_attitude", _ts(run, {
         "timestamp_sample": t_us, "q": run.q, "delta_q_reset": np.zeros((n, 4)),
@@ -495,6 +501,8 @@ def _build(cols: dict, airframe: Airframe, s: dict, gains) -> ULogWriter:
         "rotational_movement": ~one, "close_to_ground_or_skipped_check": ~one,
         "at_rest": landed}))
     _vortex_ring(w, run)
+    _estimator_topics(topic, run, s, landed)
+    _sensor_topics(topic, samples, s)
     _log_messages(w, run, s, status, partial, ver, takeoff)
     return w
 
@@ -565,6 +573,185 @@ class UlogExport:
     duration_s: float
 
 
+def _accuracies(run: _Run) -> tuple[np.ndarray, ...]:
+    """vehicle_local_position's eph, epv, evh, evv: as PX4's EKF2 reports them, from the
+    covariance diagonal: eph = √(σ_n² + σ_e²), epv = σ_d, evh = √(σ_vn² + σ_ve²),
+    evv = σ_vd (the log's ``sd_*``); zero for a run on the true state (ideal board)."""
+    from copterlab import logschema as ls
+
+    if not run.has(*ls.EST_SD[0:6]):
+        return tuple(np.zeros(run.n) for _ in range(4))
+    sd = run.vec(*ls.EST_SD[0:6])
+    return (np.hypot(sd[:, 0], sd[:, 1]), sd[:, 2], np.hypot(sd[:, 3], sd[:, 4]), sd[:, 5])
+
+
+def _estimator_topics(topic, run: _Run, s: dict, landed: np.ndarray) -> None:
+    """estimator_innovations, estimator_innovation_test_ratios and estimator_status from
+    the log's ``innov_*``, ``test_*`` and ``sd_*`` columns (a run with a board only).
+    Each innovation is the last one fused, held (the test ratio likewise: PX4 low-passes
+    its estimator_status ratios, copterlab writes the last); a vector field's test
+    ratio is in its first component, as PX4 writes it; sources copterlab does not have
+    (vision, optical flow, airspeed, drag, 3-axis magnetometer) are 0."""
+    from copterlab import logschema as ls
+
+    if not run.has(*ls.INNOVATION, *ls.TEST_RATIO, *ls.EST_SD[0:6]):
+        return
+    n = run.n
+    z = np.zeros(n)
+    iv = run.vec(*ls.INNOVATION)
+    tr = run.vec(*ls.TEST_RATIO)
+    t_us = run.t_us
+    zero = {"ev_hvel": np.zeros((n, 2)), "ev_vvel": z, "ev_hpos": np.zeros((n, 2)),
+            "ev_vpos": z, "aux_hvel": np.zeros((n, 2)), "aux_vvel": z,
+            "flow": np.zeros((n, 2)), "terr_flow": np.zeros((n, 2)),
+            "mag_field": np.zeros((n, 3)), "drag": np.zeros((n, 2)), "airspeed": z,
+            "beta": z, "hagl": z, "hagl_rate": z}
+    topic("estimator_innovations", _ts(run, {
+        "timestamp_sample": t_us, "gps_hvel": iv[:, 3:5], "gps_vvel": iv[:, 5],
+        "gps_hpos": iv[:, 0:2], "gps_vpos": iv[:, 2], "rng_vpos": iv[:, 8],
+        "baro_vpos": iv[:, 6], "heading": iv[:, 7], **zero}))
+
+    def first(col: np.ndarray, k: int) -> np.ndarray:
+        out = np.zeros((n, k))
+        out[:, 0] = col
+        return out
+
+    topic("estimator_innovation_test_ratios", _ts(run, {
+        "timestamp_sample": t_us, "gps_hvel": first(tr[:, 1], 2), "gps_vvel": tr[:, 1],
+        "gps_hpos": first(tr[:, 0], 2), "gps_vpos": tr[:, 0], "rng_vpos": tr[:, 4],
+        "baro_vpos": tr[:, 2], "heading": tr[:, 3], **zero}))
+    fitted = set(((s.get("sensing") or {}).get("fitted")) or ())
+    bits = [px4.CS_TILT_ALIGN, px4.CS_YAW_ALIGN]
+    sol = [px4.SOL_ATTITUDE, px4.SOL_VEL_HORIZ, px4.SOL_VEL_VERT]
+    if "gps" in fitted:
+        bits += [px4.CS_GNSS_POS, px4.CS_GNSS_VEL]
+        sol += [px4.SOL_POS_HORIZ_REL, px4.SOL_POS_HORIZ_ABS, px4.SOL_POS_VERT_ABS]
+    if "mag" in fitted:
+        bits.append(px4.CS_MAG_HDG)
+    if "baro" in fitted:
+        bits.append(px4.CS_BARO_HGT)
+    base = sum(1 << b for b in bits)
+    mode = np.full(n, base, dtype=np.uint64)
+    mode[~landed] |= np.uint64(1 << px4.CS_IN_AIR)
+    sol_flags = np.full(n, sum(1 << b for b in sol))
+    if "rangefinder" in fitted:
+        mode |= np.uint64(1 << px4.CS_RNG_HGT)
+        sol_flags |= 1 << px4.SOL_POS_VERT_AGL
+    eph, epv, _, _ = _accuracies(run)
+    # a height's test ratio: the barometer's, or the rangefinder's where it is larger
+    hgt = np.maximum(tr[:, 2], tr[:, 4])
+    topic("estimator_status", _ts(run, {
+        "timestamp_sample": t_us, "output_tracking_error": np.zeros((n, 3)),
+        "gps_check_fail_flags": z, "control_mode_flags": mode, "filter_fault_flags": z,
+        "pos_horiz_accuracy": eph, "pos_vert_accuracy": epv, "hdg_test_ratio": tr[:, 3],
+        "vel_test_ratio": tr[:, 1], "pos_test_ratio": tr[:, 0], "hgt_test_ratio": hgt,
+        "tas_test_ratio": z, "hagl_test_ratio": tr[:, 4], "beta_test_ratio": z,
+        "solution_status_flags": sol_flags, "reset_count_vel_ne": z,
+        "reset_count_vel_d": z, "reset_count_pos_ne": z, "reset_count_pod_d": z,
+        "reset_count_quat": z, "time_slip": z, "pre_flt_fail_innov_heading": z,
+        "pre_flt_fail_innov_height": z, "pre_flt_fail_innov_pos_horiz": z,
+        "pre_flt_fail_innov_vel_horiz": z, "pre_flt_fail_innov_vel_vert": z,
+        "pre_flt_fail_mag_field_disturbed": z, "accel_device_id": z, "gyro_device_id": z,
+        "baro_device_id": z, "mag_device_id": z, "health_flags": z, "timeout_flags": z,
+        "mag_inclination_deg": z, "mag_inclination_ref_deg": z, "mag_strength_gs": z,
+        "mag_strength_ref_gs": z}))
+
+
+EARTH_RADIUS_M = 6_378_137.0  # WGS84 equatorial radius (the local tangent plane's scale)
+
+
+def _gps_accuracy(s: dict) -> tuple[float, float, float, int]:
+    """The receiver's reported accuracy (eph, epv: 1σ per axis of its position error,
+    white and wander; s_variance: its velocity σ) and fix type, from the profile named in
+    the summary; NaN where the profile cannot be loaded."""
+    name = (s.get("sensing") or {}).get("sensors")
+    try:
+        from copterlab.sensors import load_profile
+
+        g = load_profile(name).gps if name else None
+    except (InputError, ValueError):
+        g = None
+    if g is None:
+        return math.nan, math.nan, math.nan, px4.GPS_FIX_3D
+    fix = {"rtk_fixed": px4.GPS_FIX_RTK_FIXED, "rtk_float": px4.GPS_FIX_RTK_FLOAT}.get(
+        g.mode, px4.GPS_FIX_3D)
+    return (math.hypot(g.pos_noise_m[0], g.wander_m[0]),
+            math.hypot(g.pos_noise_m[1], g.wander_m[1]), g.vel_noise_m_s[0], fix)
+
+
+def _sensor_topics(topic, samples: dict, s: dict) -> None:
+    """sensor_gps and sensor_baro from the run's sensor samples (``--log-sensors``), each
+    at its own rate: ``timestamp`` the step the sample arrived on, ``timestamp_sample``
+    its time of validity. The GPS's NED position is put on the globe about
+    :data:`HOME_LAT_DEG`/`HOME_LON_DEG`/`HOME_ALT_M` (a local tangent plane; the
+    ellipsoid altitude is the MSL one: no geoid); the barometer's height becomes the
+    ISA pressure and temperature at the home altitude plus that height."""
+    gps = samples.get("gps")
+    if gps and len(gps.get("time_s", ())):
+        t = np.round(np.asarray(gps["time_s"]) * 1e6).astype(np.uint64)
+        tv = np.round(np.asarray(gps["valid_time_s"]) * 1e6).astype(np.uint64)
+        n = t.size
+        z = np.zeros(n)
+        pn, pe, pd = (np.asarray(gps[k], dtype=float) for k in ("pos_n_m", "pos_e_m",
+                                                                 "pos_d_m"))
+        vn, ve, vd = (np.asarray(gps[k], dtype=float) for k in ("vel_n_m_s", "vel_e_m_s",
+                                                                 "vel_d_m_s"))
+        ok = np.asarray(gps["fix"], dtype=float) > 0.5
+        eph, epv, sv, fix = _gps_accuracy(s)
+        lat = HOME_LAT_DEG + np.degrees(pn / EARTH_RADIUS_M)
+        lon = HOME_LON_DEG + np.degrees(pe / (EARTH_RADIUS_M * math.cos(math.radians(
+            HOME_LAT_DEG))))
+        alt = HOME_ALT_M - pd
+        nan = np.full(n, np.nan)
+        topic("sensor_gps", {
+            "timestamp": t, "timestamp_sample": tv, "device_id": z, "latitude_deg": lat,
+            "longitude_deg": lon, "altitude_msl_m": alt, "altitude_ellipsoid_m": alt,
+            "s_variance_m_s": np.full(n, sv), "c_variance_rad": nan,
+            "fix_type": np.where(ok, fix, px4.GPS_FIX_NONE), "eph": np.full(n, eph),
+            "epv": np.full(n, epv), "hdop": nan, "vdop": nan, "noise_per_ms": z,
+            "automatic_gain_control": z, "jamming_state": z, "jamming_indicator": z,
+            "spoofing_state": z, "authentication_state": z, "vel_m_s": np.hypot(vn, ve),
+            "vel_n_m_s": vn, "vel_e_m_s": ve, "vel_d_m_s": vd, "cog_rad": np.arctan2(ve, vn),
+            "vel_ned_valid": ok, "timestamp_time_relative": z, "time_utc_usec": z,
+            "satellites_used": z, "system_error": z, "heading": nan, "heading_offset": nan,
+            "heading_accuracy": nan, "rtcm_injection_rate": z, "selected_rtcm_instance": z,
+            "rtcm_crc_failed": z, "rtcm_msg_used": z, "antenna_offset_x": z,
+            "antenna_offset_y": z, "antenna_offset_z": z})
+    baro = samples.get("baro")
+    if baro and len(baro.get("time_s", ())):
+        t = np.round(np.asarray(baro["time_s"]) * 1e6).astype(np.uint64)
+        tv = np.round(np.asarray(baro["valid_time_s"]) * 1e6).astype(np.uint64)
+        h = HOME_ALT_M + np.asarray(baro["height_m"], dtype=float)
+        p, temp_c = isa_pressure(h)
+        z = np.zeros(t.size)
+        topic("sensor_baro", {"timestamp": t, "timestamp_sample": tv, "device_id": z,
+                              "pressure": p, "temperature": temp_c, "error_count": z})
+
+
+def isa_pressure(h_m) -> tuple[np.ndarray, np.ndarray]:
+    """ISA troposphere: pressure (Pa) and temperature (°C) at geopotential height
+    ``h_m``: T = 288.15 − 0.0065 h, p = 101325 (T/288.15)^(g0 M/(R L)) = ^5.25588."""
+    T = 288.15 - 0.0065 * np.asarray(h_m, dtype=float)
+    return 101325.0 * (T / 288.15) ** 5.25588, T - 273.15
+
+
+def read_sensor_samples(run_dir: str | Path) -> dict:
+    """The run folder's ``sensors/<sensor>.parquet`` (``--log-sensors``) as sensor ->
+    {column: array}; empty without them (or without pyarrow)."""
+    d = Path(run_dir) / "sensors"
+    if not d.is_dir():
+        return {}
+    try:
+        import pyarrow.parquet as papq
+    except ImportError:
+        return {}
+    out = {}
+    for f in sorted(d.glob("*.parquet")):
+        tbl = papq.read_table(str(f))
+        out[f.stem] = {c: tbl.column(c).to_numpy() for c in tbl.column_names}
+    return out
+
+
 def _read_columns(run_dir: Path) -> dict:
     csv, pq = run_dir / "log.csv", run_dir / "log.parquet"
     if csv.is_file():
@@ -616,7 +803,7 @@ def export_ulog(run_dir: str | Path, out: str | Path | None = None, *,
     if nr != a.n_rotors:
         raise InputError(f"airframe {a.name}: {a.n_rotors} rotors, but the log has {nr} "
                          "rotor columns (pass --airframe with the airframe the run flew)")
-    w = run_ulog(cols, a, summary=summary)
+    w = run_ulog(cols, a, summary=summary, samples=read_sensor_samples(run_dir))
     path = Path(out) if out is not None else run_dir / "log.ulg"
     if path.is_dir():
         raise InputError(f"--out: {path} is a folder")
@@ -630,4 +817,5 @@ def export_ulog(run_dir: str | Path, out: str | Path | None = None, *,
 
 
 __all__ = ["HOME_ALT_M", "HOME_LAT_DEG", "HOME_LON_DEG", "UlogExport", "body_rates_of",
-           "export_ulog", "reference_attitude", "run_ulog"]
+           "export_ulog", "isa_pressure", "read_sensor_samples", "reference_attitude",
+           "run_ulog"]

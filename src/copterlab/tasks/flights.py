@@ -66,8 +66,10 @@ def run_artifacts(run_dir: Path, summary: dict, *, ulog: bool = True, plots: boo
                 a = load_airframe(str(summary.get("airframe") or "tricopter"))
             cols = columns if columns is not None else read_log(run_dir / LOG_CSV)
             # the PX4 ULog of the flight as flown (Flight Review, PlotJuggler: docs/logs.md)
-            run_ulog(cols, a, summary=json.loads(dumps_json(summary)),
-                     gains=gains).write(tmp / ULOG_NAME)
+            from copterlab.io.ulog_export import read_sensor_samples
+
+            run_ulog(cols, a, summary=json.loads(dumps_json(summary)), gains=gains,
+                     samples=read_sensor_samples(run_dir)).write(tmp / ULOG_NAME)
 
         writers.append((ULOG_NAME, write_ulog))
     if plots:
