@@ -9,8 +9,8 @@ Predicted bounds, from the log's ``sd_*`` columns (the EKF's covariance diagonal
 the flight (5 s after the start to the touchdown or the end):
 
 * hover altitude error: 3·σ_d (the median of ``sd_pos_d_m``);
-* path cross-track: 3·max(σ_n, σ_e) (the median of the larger of ``sd_pos_n_m``,
-  ``sd_pos_e_m``);
+* path cross-track and circle radius error: 3·max(σ_n, σ_e) (the median of the larger
+  of ``sd_pos_n_m``, ``sd_pos_e_m``);
 * touchdown speed: the land segment's final-approach speed + 3·σ_vd at the touchdown.
 
 ``truth`` (the ideal board) predicts 0. A board without GPS or height sensor (kk, kk2)
@@ -29,7 +29,8 @@ from copterlab.missions import load_mission
 from copterlab.sim.flights.flight import fly_mission
 
 BOARDS = ("ideal", "pixhawk", "pixhawk-lidar", "pixhawk-rtk", "kk2", "kk")
-SPECS = ("hover_altitude_error_max", "cross_track_error", "touchdown_speed")
+SPECS = ("hover_altitude_error_max", "cross_track_error", "circle_radius_error",
+         "touchdown_speed")
 
 
 def predicted(f, mission) -> dict[str, float]:
@@ -40,9 +41,9 @@ def predicted(f, mission) -> dict[str, float]:
     t = np.asarray(c["time_s"])
     t_end = f.events.get("touchdown_time_s") or t[-1]
     m = (t >= 5.0) & (t <= t_end)
+    h = 3.0 * float(np.median(np.maximum(c["sd_pos_n_m"][m], c["sd_pos_e_m"][m])))
     out = {"hover_altitude_error_max": 3.0 * float(np.median(c["sd_pos_d_m"][m])),
-           "cross_track_error": 3.0 * float(np.median(np.maximum(c["sd_pos_n_m"][m],
-                                                                 c["sd_pos_e_m"][m])))}
+           "cross_track_error": h, "circle_radius_error": h}
     land = [s for s in mission.segments if getattr(s, "kind", "") == "land"]
     if land and f.events.get("touchdown_time_s") is not None:
         i = min(int(np.searchsorted(t, t_end)), t.size - 1)
@@ -59,8 +60,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args()
     print("| board | airframe | mission | exit | hover alt. error max (m): measured / "
-          "3σ bound | cross-track (m) | touchdown (m/s) | other requirements failed |")
-    print("|---|---|---|---|---|---|---|---|")
+          "3σ bound | cross-track (m) | circle radius error (m) | touchdown (m/s) | "
+          "other requirements failed |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for b in a.boards.split(","):
         for af_name in a.airframes.split(","):
             af = load_airframe(af_name)
@@ -70,7 +72,7 @@ def main() -> None:
                     f = fly_mission(af, m, sensors=None if b == "ideal" else b,
                                     sensor_seed=a.seed)
                 except InputError as e:
-                    print(f"| {b} | {af_name} | {m_name} | exit 2: {e} | | | | |", flush=True)
+                    print(f"| {b} | {af_name} | {m_name} | exit 2: {e} | | | | | |", flush=True)
                     continue
                 r = {x.name: x for x in f.requirements}
                 p = predicted(f, m)

@@ -21,8 +21,9 @@ AirframeOpt = Annotated[str, typer.Option("--airframe", help="Preset name or TOM
 AirframeArg = Annotated[str, typer.Argument(help="Preset name or path to a TOML file.")]
 ForceOpt = Annotated[bool, typer.Option(help="Replace an existing --out folder.")]
 SensorsOpt = Annotated[str | None, typer.Option(
-    "--sensors", help="Flight board: ideal (default), pixhawk, pixhawk-lidar, kk2, kk, or a "
-                      "sensor profile TOML file (docs/sensors.md).")]
+    "--sensors", help="Flight board: ideal (default), pixhawk, pixhawk-lidar, "
+                      "pixhawk-rtk, kk2, kk, or a sensor profile TOML file "
+                      "(docs/sensors.md).")]
 EstimatorOpt = Annotated[str | None, typer.Option(
     "--estimator", help="truth, complementary or ekf (default: the board's: pixhawk ekf, "
                         "kk2 and kk complementary, ideal truth).")]
