@@ -143,7 +143,8 @@ def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=No
                 gains=None, design_airframe: Airframe | None = None, dt: float = DEFAULT_DT,
                 limits: GuardLimits | None = None, design_ctrl=None,
                 design_trim_inputs: np.ndarray | None = None, sensing=None,
-                sensor_seed: int = 0, air_start_m: float | None = None) -> MissionRun:
+                sensor_seed: int = 0, air_start_m: float | None = None,
+                land_detector=None) -> MissionRun:
     """Set ``mission`` up for ``airframe`` as :func:`fly_mission` flies it (arguments as
     there). ``design_ctrl`` / ``design_trim_inputs``: the controller and the design
     airframe's hover-trim inputs when already built (a study reuses the nominal ones).
@@ -190,7 +191,8 @@ def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     else:
         u0 = hover_trim(design).inputs if design_trim_inputs is None else design_trim_inputs
     spec = mission.wind if wind is None else wind
-    E, duration = mission_events(airframe, mission, compiled)
+    E, duration = mission_events(airframe, mission, compiled, land_detector=land_detector,
+                                 hover_command=float(np.mean(u0[:airframe.n_rotors])))
     SP = EP = None
     if sensing is not None:
         SP, EP = sensing.pack(airframe, dt=dt, seed=sensor_seed, duration_s=duration)
@@ -250,7 +252,8 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
                 max_tilt_rad: float = FLIP_TILT_RAD,
                 overspeed_factor: float = OVERSPEED_FACTOR, sensors=None,
                 estimator: str | None = None, sensor_seed: int = 0,
-                log_sensors: bool = False, compile_first: bool = False) -> FlightResult:
+                log_sensors: bool = False, compile_first: bool = False,
+                land_detector=None) -> FlightResult:
     """Fly ``mission`` (a :class:`copterlab.missions.Mission`) on ``airframe``.
 
     ``wind`` overrides the mission's own wind (a WindSpec; None keeps the
@@ -289,6 +292,10 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     ``compile_first``: on a cold cache, compile the closed loop before the trim while a
     helper process compiles the derivative (:func:`copterlab.sim.loop.prewarm.compile_loop_first`;
     ``copterlab fly`` sets it: a cold first flight compiles on two cores).
+
+    ``land_detector`` (:class:`copterlab.sim.loop.start.LandDetector`; None: the motors
+    are cut at the true gear contact): PX4's land detector on the estimate cuts them,
+    and only once it has detected the landing (the events' ``land_detected_time_s``).
     """
     from copterlab.sim.loop.sensing import Sensing, resolve_sensing
 
@@ -304,7 +311,8 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
                                W=pack_wind(mission.wind if wind is None else wind))
         run = mission_run(airframe, mission, controller=controller, wind=wind, gains=gains,
                           design_airframe=design_airframe, dt=dt, limits=limits,
-                          sensing=sensing, sensor_seed=sensor_seed)
+                          sensing=sensing, sensor_seed=sensor_seed,
+                          land_detector=land_detector)
         setup, ctrl = run.setup, run.ctrl
         bundle = new_bundle(setup)
         n_total, duration = run.n_total, run.duration

@@ -70,7 +70,17 @@ E_H_SLOW = 7  # height above the resting altitude where the final approach start
 E_V_FINAL = 8  # final approach speed, m/s
 E_STOP_AFTER_S = 9  # end the run this long after touchdown (< 0: never)
 E_TOUCH_ARM_T = 10  # touchdown is detected from this time on (mission land start), s
-E_SIZE = 11
+# the land detector (PX4's multicopter land detector, docs/sensors.md): 1 on (0: the
+# motors are cut at the true gear contact), its LNDMC_* thresholds on the estimate
+E_LND_ON = 11
+E_LND_Z_VEL = 12  # LNDMC_Z_VEL_MAX, m/s
+E_LND_XY_VEL = 13  # LNDMC_XY_VEL_MAX, m/s
+E_LND_ROT = 14  # LNDMC_ROT_MAX, rad/s
+E_LND_LOW_THR = 15  # low thrust: collective <= this (LNDMC_LOW_T_THR x the hover's)
+E_LND_V_DESC = 16  # not descending: the estimate's descent, low-passed over a stage,
+                   # below this (half the final approach's speed), m/s
+E_LND_TRIG_S = 17  # LNDMC_TRIG_TIME: the three stages' time together, s
+E_SIZE = 18
 POLICY_NONE = 0
 POLICY_LAND = 1
 POLICY_THROTTLE_CUT = 2
@@ -84,7 +94,13 @@ EV_TOUCHDOWN = 4
 EV_T_TOUCHDOWN = 5
 EV_VZ_TOUCHDOWN = 6  # CoM vertical speed at first gear contact after the latch, m/s (down +)
 EV_THR_LATCH = 7
-EV_SIZE = 8
+EV_LND_HELD = 8  # the land detector: how long its stage's conditions have held, s
+EV_LANDED = 9  # 1 once it has detected the landing
+EV_T_LANDED = 10
+EV_LND_STAGE = 11  # 0 moving, 1 ground contact, 2 maybe landed
+EV_T_CONTACT = 12  # when it last entered ground contact, s
+EV_LND_VZ = 13  # the estimate's vertical velocity low-passed over a stage, m/s
+EV_SIZE = 14
 
 # --- per-run summary (folded in after every physics step when Q_SUMMARY is set) ----------
 SM_STEPS = 0  # physics steps flown
@@ -287,6 +303,7 @@ def event_record(ev: np.ndarray) -> dict:
         "touchdown": bool(ev[EV_TOUCHDOWN]),
         "touchdown_time_s": float(ev[EV_T_TOUCHDOWN]) if ev[EV_TOUCHDOWN] else None,
         "touchdown_speed_m_s": float(ev[EV_VZ_TOUCHDOWN]) if ev[EV_TOUCHDOWN] else None,
+        "land_detected_time_s": float(ev[EV_T_LANDED]) if ev[EV_LANDED] else None,
     }
 
 

@@ -13,7 +13,9 @@ One physics step runs these stage kernels in this fixed order (docs/architecture
    actuator commands for a controller that allocates in its own law;
 5. **allocation** — the wrench → actuator commands (rotor throttles or speeds, servo
    angles), with saturation flags;
-6. **actuators** — the battery policy's throttle cut, disarm after touchdown, the
+6. **actuators** — the land detector (when on: it lowers the collective on ground
+   contact and disarms at its detection), the battery policy's throttle cut, disarm
+   after touchdown (without the detector), the
    transport delay, the zero-order hold (motor, ESC, battery and servo dynamics
    are states of the plant);
 7. **plant** — the wind at this step (in steady wind, the constant wind: the gust and
@@ -84,6 +86,13 @@ from copterlab.sim.loop.layout import (
     E_CELLS,
     E_GROUND_ALT,
     E_H_SLOW,
+    E_LND_LOW_THR,
+    E_LND_ON,
+    E_LND_ROT,
+    E_LND_TRIG_S,
+    E_LND_V_DESC,
+    E_LND_XY_VEL,
+    E_LND_Z_VEL,
     E_LOW_CELL_V,
     E_POLICY,
     E_RAMP_S,
@@ -93,9 +102,15 @@ from copterlab.sim.loop.layout import (
     E_V_FAST,
     E_V_FINAL,
     EV_ALT_LATCH,
+    EV_LANDED,
     EV_LATCHED,
+    EV_LND_HELD,
+    EV_LND_STAGE,
+    EV_LND_VZ,
     EV_SIZE,
     EV_SOC_LATCH,
+    EV_T_CONTACT,
+    EV_T_LANDED,
     EV_T_LATCH,
     EV_T_TOUCHDOWN,
     EV_THR_LATCH,
@@ -345,6 +360,64 @@ def log_sensing(j: int, SP: np.ndarray, ys: np.ndarray, est: np.ndarray, nx: int
 
 # --- 6. actuators ------------------------------------------------------------------------
 @kernel
+def land_detect_stage(t: float, dt_c: float, xc: np.ndarray, u_cmd: np.ndarray, nr: int,
+                      E: np.ndarray, ev: np.ndarray) -> None:
+    """PX4's multicopter land detector on what the controller sees, at controller
+    samples once the landing is armed, in PX4's three stages of LNDMC_TRIG_TIME/3 each:
+    **ground contact** — the estimate neither descends (its vertical speed below
+    LNDMC_Z_VEL_MAX, and low-passed over a stage below ``E_LND_V_DESC``, half the final
+    approach's speed: the gear's bounce averages out) nor moves horizontally
+    (LNDMC_XY_VEL_MAX) nor turns (LNDMC_ROT_MAX) while the landing commands a descent;
+    then the collective is ramped down over a stage (as PX4's position controller
+    lowers the thrust on ground contact); **maybe landed** — the collective at or below
+    ``E_LND_LOW_THR`` (LNDMC_LOW_T_THR of the hover's) and still no movement;
+    **landed** (``EV_LANDED``): only then does the actuator stage cut the motors. Any
+    movement sends it back to the start with the full collective."""
+    if E[E_LND_ON] <= 0.0 or ev[EV_LANDED] > 0.0:
+        return
+    third = E[E_LND_TRIG_S] / 3.0
+    ev[EV_LND_VZ] += (xc[5] - ev[EV_LND_VZ]) * min(1.0, dt_c / third)
+    if not (ev[EV_LATCHED] > 0.0 or t >= E[E_TOUCH_ARM_T]):
+        return
+    rot = max(abs(xc[10]), abs(xc[11]), abs(xc[12]))
+    still = (abs(xc[5]) < E[E_LND_Z_VEL] and abs(ev[EV_LND_VZ]) < E[E_LND_V_DESC]
+             and math.sqrt(xc[3] * xc[3] + xc[4] * xc[4]) < E[E_LND_XY_VEL]
+             and rot < E[E_LND_ROT])
+    if not still:
+        ev[EV_LND_STAGE] = 0.0
+        ev[EV_LND_HELD] = 0.0
+        return
+    ev[EV_LND_HELD] += dt_c
+    stage = int(ev[EV_LND_STAGE])
+    if stage == 0:
+        if ev[EV_LND_HELD] >= third - 1e-9:
+            ev[EV_LND_STAGE] = 1.0
+            ev[EV_LND_HELD] = 0.0
+            ev[EV_T_CONTACT] = t
+        return
+    # ground contact: the collective falls linearly to zero over a stage (floored at
+    # the low-thrust threshold's 0.9), the attitude corrections kept on top
+    mean = 0.0
+    for i in range(nr):
+        mean += u_cmd[i]
+    mean /= nr
+    frac = max(0.0, 1.0 - (t - ev[EV_T_CONTACT]) / third)
+    target = max(frac * mean, 0.9 * E[E_LND_LOW_THR])
+    if target < mean:
+        for i in range(nr):
+            u_cmd[i] = max(0.0, u_cmd[i] - mean + target)
+        mean = target
+    if stage == 1:
+        if mean <= E[E_LND_LOW_THR]:
+            ev[EV_LND_STAGE] = 2.0
+            ev[EV_LND_HELD] = 0.0
+        return
+    if ev[EV_LND_HELD] >= third - 1e-9:
+        ev[EV_LANDED] = 1.0
+        ev[EV_T_LANDED] = t
+
+
+@kernel
 def actuator_stage(t: float, E: np.ndarray, ev: np.ndarray, nr: int, delay: int,
                    u_cmd: np.ndarray, u: np.ndarray, u_pending: np.ndarray) -> None:
     """Commands → the inputs the plant holds: the throttle-cut policy's falling
@@ -360,9 +433,10 @@ def actuator_stage(t: float, E: np.ndarray, ev: np.ndarray, nr: int, delay: int,
         mean /= nr
         for i in range(nr):
             u_cmd[i] = max(0.0, u_cmd[i] - mean + frac * ev[EV_THR_LATCH])
-    if ev[EV_TOUCHDOWN] > 0.0:
+    landed = ev[EV_LANDED] > 0.0 if E[E_LND_ON] > 0.0 else ev[EV_TOUCHDOWN] > 0.0
+    if landed:
         for i in range(nr):
-            u_cmd[i] = 0.0  # landed: disarm
+            u_cmd[i] = 0.0  # landed (detected, or at the gear's contact): disarm
     if delay > 0:
         for a in range(nu):
             u[a] = u_pending[a]
@@ -626,6 +700,7 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
         if kc == 0:
             flags = controller_step(xc, ref, C, cs, v_bus, wrench, u_cmd, lqr, command)
             flags = allocation_step(wrench, C, cs, v_bus, u_cmd, flags, command)
+            land_detect_stage(t, ctrl_every * dt, xc, u_cmd, nr, E, ev)
             actuator_stage(t, E, ev, nr, delay, u_cmd, u, u_pending)
         plant_stage(t, k, dt, x, u, P, Pw, W, ws, work, gusts)
         if SP is not None:
@@ -660,8 +735,11 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
         if kl == log_every:
             kl = 0
         last = k == k0 + n_steps - 1
-        if (status == STATUS_OK and ev[EV_TOUCHDOWN] > 0.0 and E[E_STOP_AFTER_S] >= 0.0
-                and t_end - ev[EV_T_TOUCHDOWN] >= E[E_STOP_AFTER_S]):
+        # with the land detector the run ends after its detection, else after the contact
+        done = EV_TOUCHDOWN if E[E_LND_ON] <= 0.0 else EV_LANDED
+        t_done = EV_T_TOUCHDOWN if E[E_LND_ON] <= 0.0 else EV_T_LANDED
+        if (status == STATUS_OK and ev[done] > 0.0 and E[E_STOP_AFTER_S] >= 0.0
+                and t_end - ev[t_done] >= E[E_STOP_AFTER_S]):
             status = STATUS_LANDED
         stop = status != STATUS_OK
         if n_log > 0 and (kl == 0 or status == STATUS_NONFINITE

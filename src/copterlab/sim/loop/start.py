@@ -9,15 +9,47 @@ the loop does not import the flights above it.
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
 from copterlab.airframe.model import IDX_POS, IDX_QUAT, Airframe
 from copterlab.errors import InputError
 from copterlab.frames import euler_to_quat
+from copterlab.sim.loop import layout as lo
 from copterlab.sim.loop.closed_loop import battery_events, resting_altitude
 from copterlab.sim.loop.layout import E_RESERVE_SOC, E_STOP_AFTER_S, E_TOUCH_ARM_T, no_events
 
-__all__ = ["ground_start_state", "mission_events"]
+__all__ = ["LandDetector", "ground_start_state", "mission_events"]
+
+
+@dataclass(frozen=True)
+class LandDetector:
+    """PX4's multicopter land detector (``LNDMC_*``, PX4's defaults; the stages in
+    :func:`copterlab.sim.loop.stages.land_detect_stage`): ground contact, maybe landed
+    (the collective at most ``low_thrust`` of the hover's: LNDMC_LOW_T_THR, taking
+    MPC_THR_MIN as 0), landed, each held ``trig_time_s``/3 with the estimate's
+    vertical speed (below LNDMC_Z_VEL_MAX and half the final approach's speed: PX4
+    requires LNDMC_Z_VEL_MAX below the landing speed, and copterlab's 8 mm/s final
+    approach is far below PX4's), horizontal speed and body rates small."""
+
+    z_vel_max_m_s: float = 0.25  # LNDMC_Z_VEL_MAX
+    xy_vel_max_m_s: float = 1.5  # LNDMC_XY_VEL_MAX
+    rot_max_deg_s: float = 20.0  # LNDMC_ROT_MAX
+    low_thrust: float = 0.3  # LNDMC_LOW_T_THR
+    trig_time_s: float = 1.0  # LNDMC_TRIG_TIME
+
+    def pack_into(self, E: np.ndarray, hover_command: float, final_m_s: float) -> None:
+        """Turn the detector on in the event array ``E`` (``hover_command``: the mean
+        rotor command of the hover trim; ``final_m_s``: the final approach's speed)."""
+        E[lo.E_LND_ON] = 1.0
+        E[lo.E_LND_Z_VEL] = self.z_vel_max_m_s
+        E[lo.E_LND_XY_VEL] = self.xy_vel_max_m_s
+        E[lo.E_LND_ROT] = math.radians(self.rot_max_deg_s)
+        E[lo.E_LND_LOW_THR] = self.low_thrust * hover_command
+        E[lo.E_LND_V_DESC] = 0.5 * final_m_s
+        E[lo.E_LND_TRIG_S] = self.trig_time_s
 
 
 def ground_start_state(airframe: Airframe, trim, *, yaw_rad: float = 0.0) -> np.ndarray:
@@ -32,12 +64,27 @@ def ground_start_state(airframe: Airframe, trim, *, yaw_rad: float = 0.0) -> np.
     return x
 
 
-def mission_events(airframe: Airframe, mission, compiled) -> tuple[np.ndarray, float]:
+def mission_events(airframe: Airframe, mission, compiled, *,
+                   land_detector: LandDetector | None = None,
+                   hover_command: float = 0.0) -> tuple[np.ndarray, float]:
     """The loop's event array for a compiled mission, and how long to fly (s).
 
     A mission that hovers until the battery reserve lands on the low-battery latch
     and is flown up to 4 h; any other mission arms touchdown detection when its
-    land segment starts. Either stops 1 s after touchdown."""
+    land segment starts. Either stops 1 s after touchdown — or, with ``land_detector``,
+    cuts the motors only once it detects the landing and stops 1 s after that, the
+    mission given ``LandDetector.trig_time_s`` + 5 s more to do it."""
+    E, duration = _mission_events(airframe, mission, compiled)
+    if land_detector is not None:
+        land = compiled.land
+        if land is None:
+            raise InputError(f"{mission.name}: the land detector needs a land segment")
+        land_detector.pack_into(E, hover_command, land.final_approach_m_s)
+        duration += land_detector.trig_time_s + 5.0
+    return E, duration
+
+
+def _mission_events(airframe: Airframe, mission, compiled) -> tuple[np.ndarray, float]:
     if compiled.until_battery:
         if not airframe.has_propulsion:
             raise InputError(f"{mission.name}: flying until the battery reserve needs an "

@@ -1,0 +1,125 @@
+"""The land detector (PX4's multicopter one, LNDMC_*): the kernel's three stages on a
+still and a moving estimate, and landings flown with it on `ideal` and `pixhawk`
+(slow tier): the motors are cut only after detection, and detection follows contact."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from copterlab.sim.loop import layout as lo
+from copterlab.sim.loop.layout import no_events
+from copterlab.sim.loop.stages import land_detect_stage
+from copterlab.sim.loop.start import LandDetector
+
+DT_C = 0.004  # a 250 Hz controller
+
+
+def _events(hover: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    E = no_events()
+    E[lo.E_TOUCH_ARM_T] = 0.0
+    LandDetector().pack_into(E, hover, 0.008)
+    return E, np.zeros(lo.EV_SIZE)
+
+
+def _run(E, ev, xc, u, seconds, t0=0.0):
+    """Run the detector on a held command ``u``; returns each sample's collective."""
+    out = []
+    for k in range(int(round(seconds / DT_C))):
+        uc = u.copy()
+        land_detect_stage(t0 + k * DT_C, DT_C, xc, uc, 3, E, ev)
+        out.append(uc[:3].mean())
+    return np.array(out)
+
+
+def test_packed_thresholds_are_px4s_defaults():
+    E, _ = _events(0.5)
+    assert E[lo.E_LND_ON] == 1.0
+    assert E[lo.E_LND_Z_VEL] == 0.25 and E[lo.E_LND_XY_VEL] == 1.5
+    assert E[lo.E_LND_ROT] == pytest.approx(math.radians(20.0))
+    assert E[lo.E_LND_LOW_THR] == pytest.approx(0.3 * 0.5)
+    assert E[lo.E_LND_TRIG_S] == 1.0 and E[lo.E_LND_V_DESC] == 0.004
+
+
+def test_a_still_vehicle_is_landed_after_the_three_stages():
+    E, ev = _events(0.5)
+    xc = np.zeros(13)
+    u = np.full(4, 0.5)
+    thr = _run(E, ev, xc, u, 2.0)
+    t_landed = ev[lo.EV_T_LANDED]
+    assert ev[lo.EV_LANDED] == 1.0
+    # contact after 1/3 s (the low-passed descent starts at 0), the collective down to
+    # 0.3 of hover in 0.7 of a stage, then a stage of maybe-landed: 1/3 + 0.7/3 + 1/3 s
+    assert t_landed == pytest.approx(1.0 / 3 + 0.7 / 3 + 1.0 / 3, abs=3 * DT_C)
+    k_contact = int(round(ev[lo.EV_T_CONTACT] / DT_C))
+    assert np.all(thr[:k_contact] == 0.5)  # full collective until ground contact
+    assert thr[k_contact + 20] < 0.5 and thr.min() >= 0.9 * 0.15 - 1e-12
+
+
+def test_a_descending_or_moving_vehicle_is_never_landed():
+    for slot, v in ((5, 0.008), (3, 2.0), (10, math.radians(30.0))):
+        E, ev = _events()
+        xc = np.zeros(13)
+        xc[slot] = v
+        thr = _run(E, ev, xc, np.full(4, 0.5), 3.0)
+        assert ev[lo.EV_LANDED] == 0.0 and ev[lo.EV_LND_STAGE] == 0.0
+        assert np.all(thr == 0.5)
+
+
+def test_movement_resets_the_stages():
+    E, ev = _events()
+    xc = np.zeros(13)
+    _run(E, ev, xc, np.full(4, 0.5), 0.5)
+    assert ev[lo.EV_LND_STAGE] >= 1.0
+    xc[10] = 0.5  # it tips over: not at rest after all
+    thr = _run(E, ev, xc, np.full(4, 0.5), 0.1, t0=0.5)
+    assert ev[lo.EV_LND_STAGE] == 0.0 and np.all(thr == 0.5)
+
+
+def test_a_bounce_on_the_gear_averages_out():
+    """±1.4 cm/s of bounce at 5 Hz about rest: the low-passed descent stays under half
+    the 8 mm/s final approach, and the landing is detected."""
+    E, ev = _events()
+    xc = np.zeros(13)
+    for k in range(int(2.0 / DT_C)):
+        t = k * DT_C
+        xc[5] = 0.014 * math.sin(2 * math.pi * 5.0 * t)
+        land_detect_stage(t, DT_C, xc, np.full(4, 0.5), 3, E, ev)
+    assert ev[lo.EV_LANDED] == 1.0
+
+
+def test_not_armed_before_the_landing():
+    E, ev = _events()
+    E[lo.E_TOUCH_ARM_T] = 100.0
+    _run(E, ev, np.zeros(13), np.full(4, 0.5), 3.0)
+    assert ev[lo.EV_LANDED] == 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("board", ["ideal", pytest.param("pixhawk", marks=pytest.mark.xfail(
+    strict=True, reason="on the baro's height the estimate's vertical speed (sigma "
+    "1.3 cm/s) never stays under half the 8 mm/s final approach for a stage: no "
+    "detection, and with the motors on the tricopter tips over 6 s after the contact "
+    "(docs/sensors.md, 'The land detector')"))])
+def test_landing_with_the_detector(board):
+    """path on the tricopter: the motors stay on through the gear's contact and are cut
+    at the detection, which comes after it; the touchdown speed is the same landing's."""
+    from copterlab.airframe import load_airframe
+    from copterlab.missions import load_mission
+    from copterlab.sim.flights.flight import fly_mission
+
+    a, m = load_airframe("tricopter"), load_mission("path")
+    sensors = None if board == "ideal" else board
+    f = fly_mission(a, m, sensors=sensors, sensor_seed=1, land_detector=LandDetector())
+    ev = f.events
+    td, det = ev["touchdown_time_s"], ev["land_detected_time_s"]
+    assert td is not None and det is not None and det > td
+    c = f.result.columns()
+    t = c["time_s"]
+    thr = np.mean([c[f"rotor{i}_throttle"] for i in (1, 2, 3)], axis=0)
+    assert np.all(thr[(t > td) & (t < det - 0.05)] > 0.0)  # on, past the contact
+    assert np.all(thr[t > det + 0.05] == 0.0)  # cut after the detection
+    g = fly_mission(a, m, sensors=sensors, sensor_seed=1)
+    assert ev["touchdown_speed_m_s"] == pytest.approx(g.events["touchdown_speed_m_s"])
