@@ -249,3 +249,28 @@ def test_pixhawk_rtk_flies_the_seed_missions(airframe, mission):
         land = [s for s in m.segments if s.kind == "land"][-1]
         bound = land.final_approach_m_s + 3.0 * float(c["sd_vel_d_m_s"][i])
         assert r["touchdown_speed"].value <= bound
+
+
+@pytest.mark.slow
+def test_a_flown_run_folder_carries_the_estimator_and_sensor_topics(tmp_path):
+    """`copterlab fly --sensors pixhawk-rtk --log-sensors`: its log.ulg, read by pyulog,
+    has eph from the log's covariance columns and the receiver's fixes as sensor_gps."""
+    from builders import short_mission
+    from copterlab.io import read_log
+
+    (tmp_path / "short.toml").write_text(short_mission("boards-short"))
+    r = _cli("fly", str(tmp_path / "short.toml"), "--sensors", "pixhawk-rtk",
+             "--log-sensors", "--no-plots", "--out", str(tmp_path / "run"), "--json")
+    assert r.returncode in (0, 1), r.stderr
+    u = pyulog.ULog(str(tmp_path / "run" / "log.ulg"))
+    c = read_log(tmp_path / "run" / "log.csv")
+    v = u.get_dataset("vehicle_local_position").data
+    np.testing.assert_allclose(v["eph"], np.hypot(c["sd_pos_n_m"], c["sd_pos_e_m"]),
+                               rtol=1e-6)
+    assert np.all(c["sd_baro_bias_m"][1:] > 0.0)  # row 0: before the first estimate
+    g = u.get_dataset("sensor_gps").data
+    assert set(g["fix_type"]) == {px4.GPS_FIX_RTK_FIXED}
+    assert len(g["timestamp"]) == pytest.approx(10.0 * c["time_s"][-1], abs=3)  # 10 Hz
+    b = u.get_dataset("sensor_baro").data
+    p_ground, _ = isa_pressure(HOME_ALT_M)
+    assert abs(float(np.median(b["pressure"])) - float(p_ground)) < 30.0  # ~1 m up
