@@ -26,7 +26,7 @@ from numba import njit  # noqa: E402
 from numba.core.runtime import rtsys  # noqa: E402
 
 from copterlab.control.cascade import REF_SIZE  # noqa: E402
-from copterlab.control.step import allocation_step, controller_step  # noqa: E402
+from copterlab.control import registry  # noqa: E402
 from copterlab.dynamics import derivative_into, supply_voltage  # noqa: E402
 from copterlab.integrate import rk4_step  # noqa: E402
 from copterlab.missions.reference import reference_at  # noqa: E402
@@ -71,8 +71,8 @@ def loop_ctrl(n, x, ref, C, cs, v_bus, u):
     wrench = np.zeros(4)
     for k in range(n):
         x[0] = 1e-9 * k
-        fl = controller_step(x, ref, C, cs, v_bus, wrench, u)
-        f += allocation_step(wrench, C, cs, v_bus, u, fl)
+        fl = registry.controller_step(x, ref, C, cs, v_bus, wrench, u)
+        f += registry.allocation_step(wrench, C, cs, v_bus, u, fl)
     return f
 
 

@@ -121,12 +121,43 @@ def python_twins() -> list[str]:
     return list(_TWINS)
 
 
+_SALT: dict[str, str] = {}  # module → hash of its source: kinds registered from outside
+
+
+def salt_cache(module: str) -> None:
+    """Key every kernel's cache on ``module``'s source too (a kind registered from outside
+    copterlab, :func:`copterlab.control.registry.register_controller`): copterlab's
+    cache folder is keyed on its own sources only (``copterlab._numba_cache_dir``), so a
+    loop compiled with the outside kind, or before it was registered or edited, would
+    otherwise be loaded as it was. copterlab's own modules are in that key already."""
+    if module == "copterlab" or module.startswith("copterlab."):
+        return
+    import hashlib
+    import importlib
+
+    f = getattr(importlib.import_module(module), "__file__", None)
+    data = Path(f).read_bytes() if f else module.encode()
+    _SALT[module] = hashlib.sha256(module.encode() + b"\0" + data).hexdigest()
+
+
+def salted(dispatcher):
+    """A plain ``njit(cache=True)`` dispatcher whose cache key holds the salt too
+    (:func:`salt_cache`); the kernels' already does."""
+    if isinstance(dispatcher, CPUDispatcher):
+        dispatcher._cache = _KernelCache(dispatcher.py_func)
+    return dispatcher
+
+
 class _KernelCache(FunctionCache):
     """numba's cache of a kernel, looking in its index before loading: numba refreshes
     the compiler's registries before every look-up (a few ms each, and a cold flight
     looks up each of its ~80 kernels once before compiling it), which only a load
     needs. (Private numba API, as :func:`cached_overloads`; on any surprise it does
     what numba does.)"""
+
+    def _index_key(self, sig, codegen):
+        key = super()._index_key(sig, codegen)
+        return key + (tuple(sorted(_SALT.items())),) if _SALT else key
 
     def load_overload(self, sig, target_context):
         """numba's ``load_overload``, skipped when the index has no entry for ``sig``."""

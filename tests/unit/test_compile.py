@@ -122,7 +122,7 @@ def test_a_flight_compiles_each_kernel_for_one_signature():
     assert res.passed
     sigs = _kernel_signatures()
     # a kernel with optional arguments (run_steps' board SP, EP, …, its compile-time
-    # options lqr, command, gusts) has one version for each set of them given (this
+    # options ctrl, gusts) has one version for each set of them given (this
     # process may have flown other flights before): group by which arguments are None
     several = {}
     for k, v in sigs.items():
@@ -166,7 +166,9 @@ def test_a_flight_compiles_only_its_controller_and_wind_model(tmp_path):
     """The loop is compiled with the controllers and the wind model its flight uses: a
     calm `pid` flight compiles no LQR, no command controller and no gust or turbulence
     model, and a single run (no summary fold) no metrics stage; an LQR flight in
-    turbulence then compiles a second loop, with those two. And
+    turbulence then compiles a second loop, with the wind model and every registered
+    kind beyond the cascade (one compile-time ``ctrl`` option:
+    copterlab.control.registry), so the command controller too. And
     every kernel the flights call from Python is compiled with its CPython wrapper
     (``@kernel(python=True)``): none needed a twin. (In a fresh process and cache folder:
     what is compiled, not what an earlier test loaded.)"""
@@ -174,7 +176,7 @@ def test_a_flight_compiles_only_its_controller_and_wind_model(tmp_path):
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert got["pid"] == [True, {"run_steps": 1, "lqr_step": 0, "command_step": 0,
                                  "wind_step": 0, "metrics_stage": 0}]
-    assert got["lqr"] == [True, {"run_steps": 2, "lqr_step": 1, "command_step": 0,
+    assert got["lqr"] == [True, {"run_steps": 2, "lqr_step": 1, "command_step": 1,
                                  "wind_step": 1, "metrics_stage": 0}]
     assert got["twins"] == []
 
@@ -222,7 +224,7 @@ def test_the_predicted_loop_signature_is_the_one_a_flight_calls():
     (copterlab.sim.loop.prewarm): after a real flight, compiling that signature adds no second
     version of run_steps (a wrong prediction would compile the loop twice)."""
     from copterlab.airframe import load_airframe
-    from copterlab.control.registry import CONTROLLERS, build_controller
+    from copterlab.control.registry import build_controller, controller_names
     from copterlab.missions import load_mission, parse_wind_spec
     from copterlab.missions.wind import pack_wind
     from copterlab.sim.flights.flight import fly_mission
@@ -239,7 +241,7 @@ def test_the_predicted_loop_signature_is_the_one_a_flight_calls():
                                          W=pack_wind(spec)))
         assert list(run_steps.signatures) == before, controller
     assert loop_signature(sensing=True, controller="pid", W=pack_wind(None)) is None
-    for name in CONTROLLERS:  # every registered controller's packed kind is known
+    for name in controller_names():  # every registered controller's packed kind is known
         assert controller_code(name) == build_controller(af, name).params[0], name
 
 

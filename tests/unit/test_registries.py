@@ -8,14 +8,19 @@ import pytest
 
 from copterlab.airframe import load_airframe
 from copterlab.control.config import load_gains
-from copterlab.control.registry import CONTROLLERS, build_controller, check_controller
+from copterlab.control.registry import (
+    CONTROLLERS,
+    build_controller,
+    check_controller,
+    controller_names,
+)
 from copterlab.dynamics import pack_params
 from copterlab.errors import InputError
 from copterlab.sim.loop.batch import override_names, patch_vehicle
 from copterlab.sim.loop.paths import TGT_P, apply_parameters, parameter_paths, patch_table
 
 
-@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+@pytest.mark.parametrize("name", controller_names())
 def test_every_registered_controller_builds_with_its_declared_state_size(name):
     af = load_airframe("tricopter")
     ctrl = build_controller(af, name)

@@ -58,9 +58,8 @@ REF_SIZE = 13
 REF_NAMES = REFERENCE
 
 # --- controller kinds and modes ---
-CTRL_CASCADE = 1
-CTRL_LQR = 2
-CTRL_COMMAND = 3  # an outside command into the cascade's inner loops (control/command.py)
+CTRL_CASCADE = 1  # each kind's code lives in its module (lqr.py, command.py); the list of
+# kinds is control/registry.py's CONTROLLERS
 MODE_POSITION = 0
 MODE_ATTITUDE = 1
 
@@ -198,6 +197,15 @@ def cascade_allocate(wrench: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bus: f
             u_out[i] = min(1.0, max(0.0, d))
     cs[CS_FLAGS] = flags
     return flags
+
+
+@kernel
+def cascade_kind_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray,
+                      v_bus: float, wrench: np.ndarray, u_out: np.ndarray) -> int:
+    """The cascade's controller stage in the registry's step signature
+    (:mod:`copterlab.control.registry`): writes the wrench; no flags at this stage."""
+    cascade_wrench(x, ref, C, cs, wrench)
+    return 0
 
 
 @kernel

@@ -31,7 +31,6 @@ from copterlab.control.cascade import (
     C_MODE,
     C_RATE_MAX,
     CS_SIZE,
-    CTRL_COMMAND,
     attitude_wrench,
     cascade_dynamic_mask,
     rate_wrench,
@@ -42,6 +41,7 @@ from copterlab.frames import euler_to_quat_scalar, quat_to_rotmat_scalar
 from copterlab.integrate import DEFAULT_DT
 from copterlab.jit import kernel
 
+CTRL_COMMAND = 3  # the packed kind, C[0] (control/registry.py)
 CMD_THROTTLES = 0
 CMD_RATES = 1
 CMD_ATTITUDE = 2
@@ -115,3 +115,18 @@ def command_step(x: np.ndarray, C: np.ndarray, cs: np.ndarray, wrench: np.ndarra
     d0, d1, d2, d3 = euler_to_quat_scalar(a0, a1, a2)
     attitude_wrench(x, r20, r21, r22, d0, d1, d2, d3, 0.0, thrust, C, cs, wrench)
     return 0
+
+
+@kernel
+def command_kind_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray,
+                      v_bus: float, wrench: np.ndarray, u_out: np.ndarray) -> int:
+    """:func:`command_step` in the registry's step signature
+    (:mod:`copterlab.control.registry`)."""
+    return command_step(x, C, cs, wrench, u_out)
+
+
+@kernel
+def command_wrench_out(C: np.ndarray) -> bool:
+    """Whether the command kind's output is a wrench for the allocation stage (rates,
+    attitude) rather than the actuator commands themselves (throttles)."""
+    return int(C[C_MODE]) != CMD_THROTTLES

@@ -17,7 +17,6 @@ import numpy as np
 from copterlab.airframe.model import IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_ROTOR, IDX_VEL
 from copterlab.allocation import SAT_THRUST, SAT_YAW
 from copterlab.control.cascade import (
-    CTRL_LQR,
     MODE_ATTITUDE,
     MODE_POSITION,
     REF_PITCH,
@@ -28,6 +27,8 @@ from copterlab.control.cascade import (
 )
 from copterlab.frames import euler_to_quat_scalar, quat_mul_scalar
 from copterlab.jit import kernel
+
+CTRL_LQR = 2  # the packed kind, C[0] (control/registry.py)
 
 # packed LQR parameters
 L_KIND = 0
@@ -168,6 +169,14 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
         cs[LS_INT + 2] += z2 * dt
         cs[LS_INT + 3] += z8 * dt
     return flags
+
+
+@kernel
+def lqr_kind_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bus: float,
+                  wrench: np.ndarray, u_out: np.ndarray) -> int:
+    """:func:`lqr_step` in the registry's step signature (:mod:`copterlab.control.registry`):
+    it commands the actuators itself, so ``wrench`` is left as it is."""
+    return lqr_step(x, ref, C, cs, v_bus, u_out)
 
 
 @dataclass(frozen=True)

@@ -1,14 +1,39 @@
-"""The controller registry (layer 6): name → kind, packer, state size, gains file.
+"""The controller registry (layer 6): the one list of controller kinds, and the compiled
+dispatch derived from it.
 
-The CLI, the batch, the studies and the analyses read this table; a new controller
-is a module with its packer and compiled step, one entry here, and one branch in the
-kind dispatch of :mod:`copterlab.control.step` (docs/contributing.md).
+Each entry names its packed kind code (``C[0]``), its compiled step and what its output
+is, as ``"module:name"`` references resolved when the dispatch is made, plus (for a kind
+flown by name) its packer, state size and gains file. The CLI, the batch, the studies,
+the analyses, the loop's compile-time options and the prewarm read this table. A new
+controller is a module with its packer and compiled step plus one entry
+(:func:`register_controller`, or a line of ``CONTROLLERS`` for a built-in kind): nothing
+else changes (docs/contributing.md).
+
+numba dispatches statically, so the dispatch is generated: :func:`dispatch_source`
+writes :func:`controller_step` and :func:`allocation_step` as Python source with one
+``if kind == code`` branch per registered kind, saved once under numba's cache folder
+(named by its hash, so numba can cache it like any file) and imported. The loop reads
+them as this module's attributes when it is compiled (``registry.controller_step``), so
+a kind registered before the first flight is in it. The cascade (``always``) is in every
+loop; the others only in a loop compiled with ``ctrl=True`` (:func:`loop_controllers`):
+numba removes an ``if ctrl is not None`` branch when ``ctrl`` is None, so a ``pid``
+flight's loop compiles no other kind (docs/performance.md, "Cutting the cold compile");
+a kind left out commands NaN, as an unknown kind does. A kind registered from outside
+copterlab salts every kernel's cache key with its module's source
+(:func:`copterlab.jit.salt_cache`), so no cached loop without it is loaded.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import hashlib
+import importlib
+import importlib.util
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -41,14 +66,32 @@ class Controller:
 @dataclass(frozen=True)
 class ControllerKind:
     """A registry entry. ``build(airframe, gains, dt_physics, dt_ctrl, mode, options)``
-    returns (packed parameters, initial state, info)."""
+    returns (packed parameters, initial state, info); None for a kind that is packed
+    elsewhere and not flown by name (the command kind, packed by the envs).
+
+    ``code`` and ``step`` are ``"module:name"`` references: the kind's packed code (an
+    int, ``C[0]``, a constant of its module) and its compiled step, a ``@kernel``
+    ``(x, ref, C, cs, v_bus, wrench, u_out) -> flags`` that writes the wrench or the
+    actuator commands. ``wrench_out``: True when its output is a wrench the cascade's
+    allocation turns into actuator commands, False when it writes ``u_out`` itself, or
+    a ``"module:name"`` kernel ``(C) -> bool`` that tells which. ``always``: compiled
+    into every loop (the cascade only)."""
 
     name: str
     description: str
-    build: Callable[..., tuple[np.ndarray, np.ndarray, dict]]
-    state_size: Callable[[Airframe], int]
+    build: Callable[..., tuple[np.ndarray, np.ndarray, dict]] | None
+    state_size: Callable[[Airframe], int] | None
     gains_file: str  # the shipped gains file it reads (rates, delay; the cascade's gains)
     dynamic_mask: Callable[[], np.ndarray] | None = None
+    code: str = ""
+    step: str = ""
+    wrench_out: bool | str = True
+    always: bool = False
+
+    @property
+    def flown_by_name(self) -> bool:
+        """Whether ``--controller`` flies it (it has a builder)."""
+        return self.build is not None
 
 
 def _build_pid(airframe, gains, dt, dt_c, mode, options):
@@ -88,22 +131,149 @@ def _pid_mask() -> np.ndarray:
 CONTROLLERS: dict[str, ControllerKind] = {
     "pid": ControllerKind("pid", "cascaded PID: position → velocity → attitude → rate",
                           _build_pid, _pid_size, "control/gains/<airframe>.toml or default.toml",
-                          _pid_mask),
+                          _pid_mask, code="copterlab.control.cascade:CTRL_CASCADE",
+                          step="copterlab.control.cascade:cascade_kind_step", always=True),
     "lqr": ControllerKind("lqr", "LQR with integral action on the hover linearization",
-                          _build_lqr, _lqr_size, "control/gains/<airframe>.toml (rate, delay)"),
+                          _build_lqr, _lqr_size, "control/gains/<airframe>.toml (rate, delay)",
+                          code="copterlab.control.lqr:CTRL_LQR",
+                          step="copterlab.control.lqr:lqr_kind_step", wrench_out=False),
+    "command": ControllerKind("command", "an outside command held in the controller state "
+                              "(control/command.py; packed by the envs, not flown by name)",
+                              None, None, "control/gains/<airframe>.toml",
+                              code="copterlab.control.command:CTRL_COMMAND",
+                              step="copterlab.control.command:command_kind_step",
+                              wrench_out="copterlab.control.command:command_wrench_out"),
 }
 
 
+def _resolve(ref: str):
+    module, _, name = ref.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def kind_code(name: str) -> int:
+    """The packed kind (``C[0]``) of the registered controller ``name``."""
+    return int(_resolve(CONTROLLERS[name].code))
+
+
+def register_controller(entry: ControllerKind) -> None:
+    """Add a controller kind (before the first flight of the process: a loop already
+    compiled keeps the kinds it was compiled with). Its name and code must be new."""
+    if entry.name in CONTROLLERS:
+        raise ValueError(f"controller {entry.name!r} is registered already")
+    code = int(_resolve(entry.code))
+    taken = {kind_code(n): n for n in CONTROLLERS}
+    if code in taken:
+        raise ValueError(f"controller {entry.name!r}: code {code} is {taken[code]!r}'s")
+    _resolve(entry.step)
+    CONTROLLERS[entry.name] = entry
+    _DISPATCH.clear()
+    from copterlab.jit import salt_cache
+
+    for ref in (entry.code, entry.step, entry.wrench_out):
+        if isinstance(ref, str):
+            salt_cache(ref.partition(":")[0])
+    dispatch_module()  # imported now: a cached loop's environment names it
+
+
+
+def loop_controllers(kinds: Iterable[float]) -> bool | None:
+    """The loop's compile-time ``ctrl`` option for vehicles flying these packed ``kinds``
+    (each ``C[0]``): None (the ``always`` kinds only) when every kind is one of those,
+    True (every registered kind) otherwise."""
+    always = {kind_code(n) for n, e in CONTROLLERS.items() if e.always}
+    return None if {int(k) for k in kinds} <= always else True
+
+
+def dispatch_source() -> str:
+    """The Python source of the compiled dispatch of the registered kinds (module doc)."""
+    lines = ["# generated by copterlab.control.registry from the registered controller kinds",
+             "import numpy as np", "", "from copterlab.jit import kernel",
+             "from copterlab.control.cascade import cascade_allocate as _allocate"]
+    always, other = [], []
+    for i, e in enumerate(CONTROLLERS.values()):
+        mod, _, fn = e.step.partition(":")
+        lines.append(f"from {mod} import {fn} as _step{i}")
+        wo = "True" if e.wrench_out is True else "False"
+        if isinstance(e.wrench_out, str):
+            wmod, _, wfn = e.wrench_out.partition(":")
+            lines.append(f"from {wmod} import {wfn} as _wrench_out{i}")
+            wo = f"_wrench_out{i}(C)"
+        (always if e.always else other).append((i, int(_resolve(e.code)), wo))
+    step = lambda i: f"return _step{i}(x, ref, C, cs, v_bus, wrench, u_out)"  # noqa: E731
+    lines += ["", "", "@kernel",
+              "def controller_step(x, ref, C, cs, v_bus, wrench, u_out, ctrl=None):",
+              "    kind = int(C[0])"]
+    for i, code, _ in always:
+        lines += [f"    if kind == {code}:", f"        {step(i)}"]
+    if other:
+        lines.append("    if ctrl is not None:")
+        for i, code, _ in other:
+            lines += [f"        if kind == {code}:", f"            {step(i)}"]
+    lines += ["    for a in range(u_out.shape[0]):", "        u_out[a] = np.nan", "    return 0",
+              "", "", "@kernel",
+              "def allocation_step(wrench, C, cs, v_bus, u_out, flags, ctrl=None):",
+              "    kind = int(C[0])",
+              "    wrench_in = " + " or ".join([f"kind == {c}" for _, c, w in always
+                                                if w == "True"] or ["False"])]
+    wired = [(c, w) for _, c, w in other if w != "False"]
+    if wired:
+        lines.append("    if ctrl is not None:")
+        for c, w in wired:
+            lines += [f"        if kind == {c}:", f"            wrench_in = {w}"]
+    lines += ["    if wrench_in:", "        return _allocate(wrench, C, cs, v_bus, u_out)",
+              "    return flags", ""]
+    return "\n".join(lines)
+
+
+_DISPATCH: dict[str, object] = {}
+
+
+def dispatch_module():
+    """The generated dispatch module of the registered kinds, written once (by its hash)
+    under numba's cache folder and imported. It must be imported before a loop is loaded
+    from numba's cache, whose environment names it (``copterlab.sim.loop.stages`` imports
+    it, and :func:`register_controller` imports the new one)."""
+    if "module" in _DISPATCH:
+        return _DISPATCH["module"]
+    src = dispatch_source()
+    h = hashlib.sha256(src.encode()).hexdigest()[:16]
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(tempfile.gettempdir(),
+                                                              f"copterlab-{os.getuid()}")
+    d = Path(base) / "copterlab-dispatch"
+    path = d / f"controllers_{h}.py"
+    if not path.exists():  # written once: numba's cache of it checks the file's stamp
+        d.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(src)
+        os.replace(tmp, path)
+    name = f"_copterlab_controllers_{h}"
+    module = sys.modules.get(name)
+    if module is None:
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    _DISPATCH["module"] = module
+    return module
+
+
+def __getattr__(name: str):
+    if name in ("controller_step", "allocation_step"):
+        return getattr(dispatch_module(), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def controller_names() -> tuple[str, ...]:
-    """The registered controller names, in registry order."""
-    return tuple(CONTROLLERS)
+    """The controller names flown by name (``--controller``), in registry order."""
+    return tuple(n for n, e in CONTROLLERS.items() if e.flown_by_name)
 
 
 def check_controller(name: str, option: str = "--controller") -> ControllerKind:
     """The registry entry of ``name``; an unknown name raises one clear line."""
-    if name not in CONTROLLERS:
+    if name not in controller_names():
         raise InputError(f"{option}: unknown controller {name!r} (one of "
-                         f"{', '.join(CONTROLLERS)})")
+                         f"{', '.join(controller_names())})")
     return CONTROLLERS[name]
 
 

@@ -24,6 +24,7 @@ from copterlab.control.command import CS_CMD
 from copterlab.envs.task import GUARD_PENALTY, TOUCHDOWN_BONUS, Task, observe, reward
 from copterlab.errors import InputError
 from copterlab.estimation.layout import EO_SIZE, XE_SIZE
+from copterlab.jit import salted
 from copterlab.missions.reference import reference_at
 from copterlab.missions.wind import W_SEED
 from copterlab.sensors.pack import SP_NR, SP_SEED, Y_BASE_SIZE
@@ -62,9 +63,10 @@ from copterlab.units import mah_to_coulomb
 PARALLEL_MIN_VEHICLES = 256
 
 
+@salted
 @njit(cache=True, parallel=True)
-def _fly_kernel(A, active, n_steps, SP=None, EP=None, XEL=None, YL=None, lqr=None,
-                command=None, gusts=None, metrics=None):
+def _fly_kernel(A, active, n_steps, SP=None, EP=None, XEL=None, YL=None, ctrl=None,
+                gusts=None, metrics=None):
     """``n_steps`` physics steps of every ``active`` vehicle (rows of the
     ``[vehicle, slot]`` arrays of ``A``, :class:`copterlab.sim.loop.loopargs.FleetArgs`), from
     its own step counter ``A.k[i]``, in parallel, each vehicle's arrays the
@@ -72,8 +74,8 @@ def _fly_kernel(A, active, n_steps, SP=None, EP=None, XEL=None, YL=None, lqr=Non
     (the zero-row log arrays are shared and never written). With a board, each
     vehicle's sensor suite (rows of ``SP``) and the shared estimator ``EP``: the loop's
     sensor and estimator stages run and the inner loops read the estimate (without one
-    numba prunes the branch, and the stages, from the compiled kernel). ``lqr``/
-    ``command``/``gusts``/``metrics``: run_steps' compile-time options
+    numba prunes the branch, and the stages, from the compiled kernel). ``ctrl``/
+    ``gusts``/``metrics``: run_steps' compile-time options
     (:func:`copterlab.sim.loop.stages.loop_options` of the fleet's controllers, winds and loop
     configuration)."""
     B, L, Q, P, Pw, C, Rp, E, W, G = A.B, A.L, A.Q, A.P, A.Pw, A.C, A.Rp, A.E, A.W, A.G
@@ -83,11 +85,11 @@ def _fly_kernel(A, active, n_steps, SP=None, EP=None, XEL=None, YL=None, lqr=Non
             Ai = loop_args(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, work[i], X, U, REF,
                            FL, T)
             if SP is None:
-                run_steps(Ai, k[i], n_steps, 1, lqr=lqr, command=command, gusts=gusts,
+                run_steps(Ai, k[i], n_steps, 1, ctrl=ctrl, gusts=gusts,
                           metrics=metrics)
             else:
-                run_steps(Ai, k[i], n_steps, 1, SP[i], EP, XEL, YL, lqr=lqr,
-                          command=command, gusts=gusts, metrics=metrics)
+                run_steps(Ai, k[i], n_steps, 1, SP[i], EP, XEL, YL, ctrl=ctrl,
+                          gusts=gusts, metrics=metrics)
 
 
 class Fleet:

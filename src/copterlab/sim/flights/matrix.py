@@ -44,9 +44,9 @@ def boards() -> tuple[str, ...]:
 
 def controllers() -> tuple[str, ...]:
     """The registered controllers (``--controller``)."""
-    from copterlab.control.registry import CONTROLLERS
+    from copterlab.control.registry import controller_names
 
-    return tuple(CONTROLLERS)
+    return controller_names()
 
 
 @dataclass(frozen=True, order=True)

@@ -58,6 +58,7 @@ from copterlab.control.cascade import REF_SIZE
 from copterlab.errors import InputError
 from copterlab.estimation.layout import EO_SIZE, XE_SIZE
 from copterlab.integrate import DEFAULT_DT
+from copterlab.jit import salted
 from copterlab.logschema import CHARGE_USED
 from copterlab.sensors.pack import SP_NR, Y_BASE_SIZE
 from copterlab.sim.loop.batch_patch import (  # noqa: F401  (re-exported: the batch's public names)
@@ -104,15 +105,16 @@ from copterlab.sim.loop.stages import init_bundle, init_sensing, run_steps
 from copterlab.units import coulomb_to_mah
 
 
+@salted
 @njit(cache=True)
-def _fly_vehicle(i, A, n_steps, log_every, fix_inertia, SP, EP, lqr, command, gusts, metrics):
+def _fly_vehicle(i, A, n_steps, log_every, fix_inertia, SP, EP, ctrl, gusts, metrics):
     """Vehicle ``i`` of the batch ``A`` (:class:`copterlab.sim.loop.loopargs.BatchArgs`): its
     own copies of every array (nothing written is shared between threads), patched, set
     up by the same init kernels as a single run and flown by the same stages
     (:func:`copterlab.sim.loop.stages.run_steps`, its arrays the same
     :class:`~copterlab.sim.loop.loopargs.LoopArgs` a single run passes); its final bundle is
     column ``i`` of ``A.B_all``. ``SP``/``EP`` ([slot, vehicle]; None: no sensors): the
-    sensor suites (a column each: per-vehicle seeds) and estimators. ``lqr``/``command``/
+    sensor suites (a column each: per-vehicle seeds) and estimators. ``ctrl``/
     ``gusts``/``metrics``: run_steps' compile-time options
     (:func:`copterlab.sim.loop.stages.loop_options`)."""
     L = A.L
@@ -149,10 +151,10 @@ def _fly_vehicle(i, A, n_steps, log_every, fix_inertia, SP, EP, lqr, command, gu
         init_sensing(B, L, SPi, EPi, Pi, 0.0)
         no_xel = np.empty((0, XE_SIZE + EO_SIZE))
         no_yl = np.empty((0, Y_BASE_SIZE + int(SPi[SP_NR])))
-        j = run_steps(Ai, 0, n_steps, log_every, SPi, EPi, no_xel, no_yl, lqr=lqr,
-                      command=command, gusts=gusts, metrics=metrics)
+        j = run_steps(Ai, 0, n_steps, log_every, SPi, EPi, no_xel, no_yl, ctrl=ctrl,
+                      gusts=gusts, metrics=metrics)
     else:
-        j = run_steps(Ai, 0, n_steps, log_every, lqr=lqr, command=command, gusts=gusts,
+        j = run_steps(Ai, 0, n_steps, log_every, ctrl=ctrl, gusts=gusts,
                       metrics=metrics)
     s = L[L_SM]
     o_ev = L[L_EV]
@@ -167,17 +169,18 @@ def _fly_vehicle(i, A, n_steps, log_every, fix_inertia, SP, EP, lqr, command, gu
     A.n_logged[i] = j
 
 
+@salted
 @njit(cache=True, parallel=True)
-def batch_kernel(A, n_steps, log_every, fix_inertia, SP=None, EP=None, lqr=None,
-                 command=None, gusts=None, metrics=None):
+def batch_kernel(A, n_steps, log_every, fix_inertia, SP=None, EP=None, ctrl=None,
+                 gusts=None, metrics=None):
     """Every vehicle of the batch ``A`` (:class:`copterlab.sim.loop.loopargs.BatchArgs`,
-    :func:`batch_args`), in parallel over the cores (``lqr``/``command``/``gusts``/
+    :func:`batch_args`), in parallel over the cores (``ctrl``/``gusts``/
     ``metrics``: :func:`plan_loop_options`)."""
     n = A.B_all.shape[1]
     for i in prange(n):
         # the vehicle index as int64 whatever type the parallel loop gives it (one
         # compiled version of patch_vehicle: the single run's vehicle_arrays passes int64)
-        _fly_vehicle(np.int64(i), A, n_steps, log_every, fix_inertia, SP, EP, lqr, command, gusts,
+        _fly_vehicle(np.int64(i), A, n_steps, log_every, fix_inertia, SP, EP, ctrl, gusts,
                      metrics)
 
 

@@ -11,10 +11,7 @@ import numpy as np
 from numba import njit
 
 from copterlab.airframe.model import Airframe
-from copterlab.control.cascade import (
-    CTRL_COMMAND,
-    CTRL_LQR,
-)
+from copterlab.control.registry import CONTROLLERS, kind_code
 from copterlab.dynamics import (
     P_INERTIA,
     P_INERTIA_INV,
@@ -94,7 +91,7 @@ def patched_loop_options(C: np.ndarray, W: np.ndarray, Q: np.ndarray, ov_tgt: np
     override sets the kind (no override name does)."""
     kinds = {float(k) for k in np.unique(np.atleast_1d(C[0]))}
     if np.any((ov_tgt == TGT_C) & (ov_idx == 0)):
-        kinds |= {float(CTRL_LQR), float(CTRL_COMMAND)}
+        kinds |= {float(kind_code(n)) for n in CONTROLLERS}
     if np.any((ov_tgt == TGT_W) & np.isin(ov_idx, (W_GUST_DUR, W_SIGMA_H, W_SIGMA_V))):
         W = np.array(W, dtype=float)
         W[W_SIGMA_H] = 1.0  # not steady: the loop keeps its gust and turbulence code

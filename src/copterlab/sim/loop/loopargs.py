@@ -33,8 +33,8 @@ tuple.
 What stays outside the bundles, as separate arguments: the scalars that change from one
 call to the next (``k0``, ``n_steps``, ``log_every``, the batch's ``fix_inertia``), and
 the arguments numba prunes on. A flight board's ``SP``/``EP`` (and its logs
-``XEL``/``YL``) are None without a board, and the compile-time options ``lqr``,
-``command``, ``gusts`` and ``metrics`` (:func:`copterlab.sim.loop.stages.loop_options`) are
+``XEL``/``YL``) are None without a board, and the compile-time options ``ctrl``,
+``gusts`` and ``metrics`` (:func:`copterlab.sim.loop.stages.loop_options`) are
 True or None: numba removes a branch ``if SP is not None`` (and the stages under it)
 only when the argument's *type* is None, which a field of a tuple cannot be without
 making one bundle type per combination. Kept apart, one bundle type serves every

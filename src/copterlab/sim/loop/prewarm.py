@@ -38,11 +38,12 @@ def _cores() -> int:
 
 
 def controller_code(name: str) -> float | None:
-    """The packed kind (``C[0]``) a registered controller ``name`` flies as; None for a
-    name not listed here (then nothing is precompiled)."""
-    from copterlab.control.cascade import CTRL_CASCADE, CTRL_LQR
+    """The packed kind (``C[0]``) a registered controller ``name`` flies as
+    (:func:`copterlab.control.registry.kind_code`); None for a name not flown by name
+    (then nothing is precompiled)."""
+    from copterlab.control.registry import controller_names, kind_code
 
-    return {"pid": float(CTRL_CASCADE), "lqr": float(CTRL_LQR)}.get(name)
+    return float(kind_code(name)) if name in controller_names() else None
 
 
 def loop_signature(*, sensing: bool, controller: str, W: np.ndarray) -> tuple | None:
@@ -67,7 +68,7 @@ def loop_signature(*, sensing: bool, controller: str, W: np.ndarray) -> tuple | 
     opts = loop_options((code,), W, loop_config(DEFAULT_DT, 1, 0))
     return ((loop_args_type(),) + tuple(numba.typeof(v) for v in (0, 1, 1))
             + (types.Omitted(None),) * 4
-            + tuple(numba.typeof(opts[k]) for k in ("lqr", "command", "gusts", "metrics")))
+            + tuple(numba.typeof(opts[k]) for k in ("ctrl", "gusts", "metrics")))
 
 
 def _spawn_helper(airframe: Airframe) -> subprocess.Popen | None:

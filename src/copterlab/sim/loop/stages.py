@@ -37,8 +37,8 @@ import math
 import numpy as np
 
 from copterlab.airframe.model import IDX_POS, IDX_QUAT, IDX_ROTOR, IDX_VEL
+from copterlab.control import registry as controllers
 from copterlab.control.cascade import REF_POS, REF_SIZE
-from copterlab.control.step import allocation_step, controller_options, controller_step
 from copterlab.dynamics import (
     MOTOR_ELECTRIC,
     P_GLOBAL_SIZE,
@@ -157,21 +157,23 @@ from copterlab.sim.loop.layout import (
     WR_SIZE,
 )
 
+controllers.dispatch_module()  # the generated controller dispatch, imported before a
+# cached loop is loaded: numba's cached environment names its module
+
 # ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
 # (copterlab/jit.py).
 
 
 def loop_options(kinds, W: np.ndarray, Q: np.ndarray) -> dict[str, bool | None]:
-    """:func:`run_steps`' compile-time options ``lqr``, ``command``, ``gusts`` and
-    ``metrics`` for a loop flying controllers of these ``kinds`` (each vehicle's
-    ``C[0]``) in the packed wind ``W``, configured by ``Q`` (each one vehicle's or
-    ``[slot, vehicle]``): True compiles that part into the loop, None leaves it out
-    (:func:`copterlab.control.step.controller_options`,
+    """:func:`run_steps`' compile-time options ``ctrl``, ``gusts`` and ``metrics`` for a
+    loop flying controllers of these ``kinds`` (each vehicle's ``C[0]``) in the packed
+    wind ``W``, configured by ``Q`` (each one vehicle's or ``[slot, vehicle]``): True
+    compiles that part into the loop, None leaves it out
+    (:func:`copterlab.control.registry.loop_controllers`,
     :func:`copterlab.missions.wind.wind_is_steady`; the metrics stage where ``Q`` folds
-    the summary, ``Q_SUMMARY``: batches). Every caller passes all four, so that one set
+    the summary, ``Q_SUMMARY``: batches). Every caller passes all three, so that one set
     of options is one compiled version whoever calls."""
-    lqr, command = controller_options(kinds)
-    return {"lqr": lqr, "command": command,
+    return {"ctrl": controllers.loop_controllers(kinds),
             "gusts": None if wind_is_steady(W) else True,
             "metrics": True if np.any(np.asarray(Q)[Q_SUMMARY] > 0.0) else None}
 
@@ -541,7 +543,7 @@ def log_stage(j: int, x: np.ndarray, u: np.ndarray, ref: np.ndarray, flags: int,
 # --- the step loop -------------------------------------------------------------------------
 @kernel(python=True)
 def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=None,
-              YL=None, lqr=None, command=None, gusts=None, metrics=None) -> int:
+              YL=None, ctrl=None, gusts=None, metrics=None) -> int:
     """Fly physics steps ``k0 … k0 + n_steps − 1`` (t = k·dt) of the vehicle whose arrays
     are ``A`` (:class:`copterlab.sim.loop.loopargs.LoopArgs`, built by
     :func:`copterlab.sim.loop.loopargs.loop_args`): its bundle ``A.B`` (layout ``A.L``), the
@@ -562,9 +564,10 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
     measurements of every step. Without them (None, the default) both stages are left
     out of the compiled loop and the controller reads the true state.
 
-    ``lqr``, ``command``, ``gusts`` and ``metrics`` (True or None,
-    :func:`loop_options`) choose at compile time whether the loop contains the LQR, the
-    command controller, the gust and turbulence model and the metrics stage: None
+    ``ctrl``, ``gusts`` and ``metrics`` (True or None, :func:`loop_options`) choose at
+    compile time whether the loop contains the registered controller kinds beyond the
+    cascade (:mod:`copterlab.control.registry`), the gust and turbulence model and the
+    metrics stage: None
     leaves each out (a vehicle flying a controller left out commands NaN; without the
     metrics stage the summary is not folded, whatever ``Q_SUMMARY`` says). These stay
     arguments of their own, not fields of ``A``: numba prunes a stage on an argument
@@ -624,8 +627,8 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
             estimator_stage(t, x, SP, EP, ys, xe)
             xc = xe[ES_SIZE : ES_SIZE + nx]
         if kc == 0:
-            flags = controller_step(xc, ref, C, cs, v_bus, wrench, u_cmd, lqr, command)
-            flags = allocation_step(wrench, C, cs, v_bus, u_cmd, flags, command)
+            flags = controllers.controller_step(xc, ref, C, cs, v_bus, wrench, u_cmd, ctrl)
+            flags = controllers.allocation_step(wrench, C, cs, v_bus, u_cmd, flags, ctrl)
             actuator_stage(t, E, ev, nr, delay, u_cmd, u, u_pending)
         plant_stage(t, k, dt, x, u, P, Pw, W, ws, work, gusts)
         if SP is not None:
