@@ -34,10 +34,10 @@ SAT_YAW = 8
 AXIS_NAMES = ("thrust", "roll", "pitch", "yaw")
 
 # Packed layout: header, then per rotor, then M (4 × nv) and M⁺ (nv × 4).
-A_NR = 0
-A_NS = 1
-A_NV = 2
-A_HEADER = 3
+AL_NR = 0
+AL_NS = 1
+AL_NV = 2
+AL_HEADER = 3
 AR_COL = 0  # first unknown of this rotor
 AR_TILT = 1  # servo index, -1 for a fixed rotor
 AR_K = 2
@@ -87,10 +87,10 @@ def pack_allocation(airframe: Airframe) -> np.ndarray:
                             file=airframe.file)
     Minv = np.linalg.pinv(M)
     nr, nv = airframe.n_rotors, M.shape[1]
-    A = np.zeros(A_HEADER + nr * AR_STRIDE + 8 * nv)
-    A[A_NR], A[A_NS], A[A_NV] = nr, airframe.n_servos, nv
+    A = np.zeros(AL_HEADER + nr * AR_STRIDE + 8 * nv)
+    A[AL_NR], A[AL_NS], A[AL_NV] = nr, airframe.n_servos, nv
     for i, (r, (col, j)) in enumerate(zip(airframe.rotors, layout, strict=True)):
-        o = A_HEADER + i * AR_STRIDE
+        o = AL_HEADER + i * AR_STRIDE
         A[o + AR_COL] = col
         A[o + AR_TILT] = j
         A[o + AR_K] = r.thrust_coeff
@@ -99,7 +99,7 @@ def pack_allocation(airframe: Airframe) -> np.ndarray:
         if j >= 0:
             A[o + AR_AMIN] = airframe.servos[j].angle_min_rad
             A[o + AR_AMAX] = airframe.servos[j].angle_max_rad
-    base = A_HEADER + nr * AR_STRIDE
+    base = AL_HEADER + nr * AR_STRIDE
     A[base : base + 4 * nv] = M.ravel()
     A[base + 4 * nv : base + 8 * nv] = Minv.ravel()
     return A
@@ -118,12 +118,12 @@ def _solve(A: np.ndarray, w0: float, w1: float, w2: float, w3: float, thrust: np
     The wrench is passed as four scalars so the allocator (every controller sample,
     forty times over in a saturated bisection) never allocates a work vector.
     """
-    nr = int(A[A_NR])
-    nv = int(A[A_NV])
-    base = A_HEADER + nr * AR_STRIDE + 4 * nv
+    nr = int(A[AL_NR])
+    nv = int(A[AL_NV])
+    base = AL_HEADER + nr * AR_STRIDE + 4 * nv
     ok = True
     for i in range(nr):
-        o = A_HEADER + i * AR_STRIDE
+        o = AL_HEADER + i * AR_STRIDE
         c = int(A[o + AR_COL])
         j = int(A[o + AR_TILT])
         m = base + c * 4
@@ -177,7 +177,7 @@ def allocate_scalar(A: np.ndarray, t_req: float, roll: float, pitch: float, yaw:
     """:func:`allocate` with the request as four scalars (what the controllers call)."""
     if _solve(A, t_req, roll, pitch, yaw, thrust, angle):
         return 0
-    nr = int(A[A_NR])
+    nr = int(A[AL_NR])
     flags = SAT_YAW
     # keep thrust, roll and pitch; the largest feasible fraction of the yaw request
     s = _largest_feasible(A, t_req, roll, pitch, 0.0, 0.0, 0.0, 0.0, yaw, thrust, angle)
@@ -191,7 +191,7 @@ def allocate_scalar(A: np.ndarray, t_req: float, roll: float, pitch: float, yaw:
             flags |= SAT_THRUST
             tmid = 0.0
             for i in range(nr):
-                o = A_HEADER + i * AR_STRIDE
+                o = AL_HEADER + i * AR_STRIDE
                 tmid += 0.5 * (A[o + AR_TMIN] + A[o + AR_TMAX])
             dt0 = t_req - tmid
             s = max(0.0, _largest_feasible(A, tmid, 0.0, 0.0, 0.0, dt0, 0.0, 0.0, 0.0, thrust,
@@ -204,7 +204,7 @@ def allocate_scalar(A: np.ndarray, t_req: float, roll: float, pitch: float, yaw:
         _solve(A, t_req, roll, pitch, s * yaw, thrust, angle)
     # numerical safety: never command outside the limits
     for i in range(nr):
-        o = A_HEADER + i * AR_STRIDE
+        o = AL_HEADER + i * AR_STRIDE
         thrust[i] = min(max(thrust[i], A[o + AR_TMIN]), A[o + AR_TMAX])
     return flags
 
@@ -219,8 +219,8 @@ def allocate(A: np.ndarray, w_req: np.ndarray, thrust: np.ndarray, angle: np.nda
 @kernel(python=True)
 def thrust_to_speed(A: np.ndarray, thrust: np.ndarray, speed: np.ndarray) -> None:
     """Rotor speed (rad/s) for each rotor thrust (N): Ω = √(T/k)."""
-    for i in range(int(A[A_NR])):
-        k = A[A_HEADER + i * AR_STRIDE + AR_K]
+    for i in range(int(A[AL_NR])):
+        k = A[AL_HEADER + i * AR_STRIDE + AR_K]
         speed[i] = math.sqrt(max(thrust[i], 0.0) / k)
 
 

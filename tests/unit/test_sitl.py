@@ -165,19 +165,19 @@ def test_bad_datagrams_change_nothing(tri):
     c = v.counters()
     assert (c["bad_size"], c["bad_magic"], c["bad_frame_rate"]) == (4, 2, 1)
     changed = np.flatnonzero(v.S != S)
-    from copterlab.sitl.vehicle import S_BAD_MAGIC, S_BAD_RATE, S_BAD_SIZE
+    from copterlab.sitl.vehicle import SV_BAD_MAGIC, SV_BAD_RATE, SV_BAD_SIZE
 
-    assert set(changed) <= {S_BAD_SIZE, S_BAD_MAGIC, S_BAD_RATE}
+    assert set(changed) <= {SV_BAD_SIZE, SV_BAD_MAGIC, SV_BAD_RATE}
 
 
 def test_sub_steps_are_equal_and_no_longer_than_the_physics_step(tri):
-    from copterlab.sitl.vehicle import S_DT, S_NSUB
+    from copterlab.sitl.vehicle import SV_DT, SV_NSUB
 
     v = SitlVehicle(tri)
     for rate, n in ((400, 3), (1200, 1), (1000, 1), (333, 4), (50, 20)):
         v.feed(encode_packet(rate, 0, [0] * 16))
-        assert int(v.S[S_NSUB]) == n and v.S[S_DT] * n == pytest.approx(1.0 / rate)
-        assert v.S[S_DT] <= 1e-3 + 1e-15
+        assert int(v.S[SV_NSUB]) == n and v.S[SV_DT] * n == pytest.approx(1.0 / rate)
+        assert v.S[SV_DT] <= 1e-3 + 1e-15
 
 
 def test_imu_reads_specific_force_at_rest(tri):

@@ -214,7 +214,7 @@ def test_complementary_attitude_bias_and_height():
     Y, _ = sensors_replay(X, XD, SP, ss, new_measurements(SP), 0)
     EP = pack_estimator("complementary", SP, p)
     from copterlab.estimation import estimator_init, estimator_replay, new_estimator_state
-    from copterlab.estimation.layout import CS_BG
+    from copterlab.estimation.layout import CF_BG
 
     es = new_estimator_state()
     x0 = X[0].copy()
@@ -227,7 +227,7 @@ def test_complementary_attitude_bias_and_height():
                                                                                      abs=0.1)
     assert tilt[10_000:].max() < 1.0  # the bias bends it by b/k_P until k_I learns b
     assert tilt[100_000:].max() < 0.2
-    assert es[CS_BG : CS_BG + 2] == pytest.approx([0.01, -0.01], rel=0.10)
+    assert es[CF_BG : CF_BG + 2] == pytest.approx([0.01, -0.01], rel=0.10)
     h_err = XE[20_000:, 2] - X[20_000:, 2]
     assert np.sqrt(np.mean(h_err ** 2)) < 0.1  # better than the baro's 0.1 m noise
     assert np.abs(XE[20_000:, 5] - X[20_000:, 5]).max() < 0.2

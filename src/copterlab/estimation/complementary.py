@@ -27,16 +27,16 @@ import numpy as np
 
 from copterlab.estimation.ekf import quat_step
 from copterlab.estimation.layout import (
-    CS_BA,
-    CS_BARO_T,
-    CS_BB,
-    CS_BG,
-    CS_LAST_T,
-    CS_P,
-    CS_Q,
-    CS_RNG_OK,
-    CS_SIZE,
-    CS_V,
+    CF_BA,
+    CF_BARO_T,
+    CF_BB,
+    CF_BG,
+    CF_LAST_T,
+    CF_P,
+    CF_Q,
+    CF_RNG_OK,
+    CF_SIZE,
+    CF_V,
     EP_CF_ACC_GATE,
     EP_CF_KI,
     EP_CF_KMAG,
@@ -78,29 +78,29 @@ from copterlab.sensors.pack import (
 @kernel
 def cf_init(EP: np.ndarray, es: np.ndarray, x0: np.ndarray, t0: float) -> None:
     """Start from the guess ``x0`` (plant layout) at ``t0`` with zero biases."""
-    for i in range(CS_SIZE):
+    for i in range(CF_SIZE):
         es[i] = 0.0
     for i in range(4):
-        es[CS_Q + i] = x0[6 + i]
+        es[CF_Q + i] = x0[6 + i]
     for c in range(3):
-        es[CS_P + c] = x0[c]
-        es[CS_V + c] = x0[3 + c]
-        es[CS_LAST_T + c] = t0
+        es[CF_P + c] = x0[c]
+        es[CF_V + c] = x0[3 + c]
+        es[CF_LAST_T + c] = t0
 
 
 @kernel
 def _correct_axis(EP: np.ndarray, es: np.ndarray, c: int, z: float, t: float,
                   w: float) -> None:
-    dt = t - es[CS_LAST_T + c]
-    es[CS_LAST_T + c] = t
+    dt = t - es[CF_LAST_T + c]
+    es[CF_LAST_T + c] = t
     if dt <= 0.0:
         return
     if dt * w > 0.5:  # a long gap: a full step would overshoot
         dt = 0.5 / w
-    e = z - es[CS_P + c]
-    es[CS_P + c] += 3.0 * w * dt * e
-    es[CS_V + c] += 3.0 * w * w * dt * e
-    es[CS_BA + c] -= w * w * w * dt * e
+    e = z - es[CF_P + c]
+    es[CF_P + c] += 3.0 * w * dt * e
+    es[CF_V + c] += 3.0 * w * w * dt * e
+    es[CF_BA + c] -= w * w * w * dt * e
 
 
 @kernel
@@ -111,7 +111,7 @@ def cf_step(t: float, y: np.ndarray, EP: np.ndarray, es: np.ndarray, xe: np.ndar
     if y[Y_IMU_NEW] > 0.0:
         dt = EP[EP_IMU_DT]
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_rotmat_scalar(
-            es[CS_Q], es[CS_Q + 1], es[CS_Q + 2], es[CS_Q + 3])
+            es[CF_Q], es[CF_Q + 1], es[CF_Q + 2], es[CF_Q + 3])
         ex = 0.0
         ey = 0.0
         ez = 0.0
@@ -136,45 +136,45 @@ def cf_step(t: float, y: np.ndarray, EP: np.ndarray, es: np.ndarray, xe: np.ndar
             ey += k * r21
             ez += k * r22
         ki = EP[EP_CF_KI] / max(EP[EP_CF_KP], 1e-12)
-        es[CS_BG] -= ki * ex * dt
-        es[CS_BG + 1] -= ki * ey * dt
-        es[CS_BG + 2] -= ki * ez * dt
-        wx = y[Y_GYRO] - es[CS_BG] + ex
-        wy = y[Y_GYRO + 1] - es[CS_BG + 1] + ey
-        wz = y[Y_GYRO + 2] - es[CS_BG + 2] + ez
-        quat_step(es, CS_Q, wx * dt, wy * dt, wz * dt)
+        es[CF_BG] -= ki * ex * dt
+        es[CF_BG + 1] -= ki * ey * dt
+        es[CF_BG + 2] -= ki * ez * dt
+        wx = y[Y_GYRO] - es[CF_BG] + ex
+        wy = y[Y_GYRO + 1] - es[CF_BG + 1] + ey
+        wz = y[Y_GYRO + 2] - es[CF_BG + 2] + ez
+        quat_step(es, CF_Q, wx * dt, wy * dt, wz * dt)
         if EP[EP_HAS_ACCEL] > 0.0:
-            an = r00 * fx + r01 * fy + r02 * fz - es[CS_BA]
-            ae = r10 * fx + r11 * fy + r12 * fz - es[CS_BA + 1]
-            ad = r20 * fx + r21 * fy + r22 * fz + g - es[CS_BA + 2]
+            an = r00 * fx + r01 * fy + r02 * fz - es[CF_BA]
+            ae = r10 * fx + r11 * fy + r12 * fz - es[CF_BA + 1]
+            ad = r20 * fx + r21 * fy + r22 * fz + g - es[CF_BA + 2]
             for c in range(3):
                 a = an if c == 0 else (ae if c == 1 else ad)
-                es[CS_P + c] += (es[CS_V + c] + 0.5 * a * dt) * dt
-                es[CS_V + c] += a * dt
+                es[CF_P + c] += (es[CF_V + c] + 0.5 * a * dt) * dt
+                es[CF_V + c] += a * dt
     if EP[EP_HAS_GPS] > 0.0 and y[Y_GPS_NEW] > 0.0 and y[Y_GPS_FIX] > 0.0:
         for c in range(2):
             _correct_axis(EP, es, c, y[Y_GPS_POS + c], t, EP[EP_CF_W_XY])
     if EP[EP_HAS_RANGE] > 0.0 and y[Y_RANGE_NEW] > 0.0:
-        es[CS_RNG_OK] = 1.0 if y[Y_RANGE_VALID] > 0.0 else 0.0
+        es[CF_RNG_OK] = 1.0 if y[Y_RANGE_VALID] > 0.0 else 0.0
     rng = (EP[EP_HAS_RANGE] > 0.0 and y[Y_RANGE_NEW] > 0.0 and y[Y_RANGE_VALID] > 0.0)
     if rng:
-        qx, qy = es[CS_Q + 1], es[CS_Q + 2]
+        qx, qy = es[CF_Q + 1], es[CF_Q + 2]
         c22 = 1.0 - 2.0 * (qx * qx + qy * qy)
         _correct_axis(EP, es, 2, -y[Y_RANGE] * c22, t, EP[EP_CF_W_H])
     if EP[EP_HAS_BARO] > 0.0 and y[Y_BARO_NEW] > 0.0:
-        dtb = t - es[CS_BARO_T]
-        es[CS_BARO_T] = t
+        dtb = t - es[CF_BARO_T]
+        es[CF_BARO_T] = t
         tau = EP[EP_CF_TAU_B]
-        if es[CS_RNG_OK] > 0.0:
+        if es[CF_RNG_OK] > 0.0:
             if tau > 0.0 and dtb > 0.0:  # the baro's height less the range-held estimate
-                es[CS_BB] += min(1.0, dtb / tau) * (y[Y_BARO_H] + es[CS_P + 2] - es[CS_BB])
+                es[CF_BB] += min(1.0, dtb / tau) * (y[Y_BARO_H] + es[CF_P + 2] - es[CF_BB])
         elif not rng:
-            _correct_axis(EP, es, 2, -(y[Y_BARO_H] - es[CS_BB]), t, EP[EP_CF_W_H])
+            _correct_axis(EP, es, 2, -(y[Y_BARO_H] - es[CF_BB]), t, EP[EP_CF_W_H])
     for c in range(3):
         known = (EP[EP_HAS_GPS] > 0.0) if c < 2 else (EP[EP_HAS_BARO] > 0.0
                                                        or EP[EP_HAS_RANGE] > 0.0)
-        xe[c] = es[CS_P + c] if known else 0.0
-        xe[3 + c] = es[CS_V + c] if known else 0.0
-        xe[10 + c] = y[Y_GYRO + c] - es[CS_BG + c]
+        xe[c] = es[CF_P + c] if known else 0.0
+        xe[3 + c] = es[CF_V + c] if known else 0.0
+        xe[10 + c] = y[Y_GYRO + c] - es[CF_BG + c]
     for i in range(4):
-        xe[6 + i] = es[CS_Q + i]
+        xe[6 + i] = es[CF_Q + i]

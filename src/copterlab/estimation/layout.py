@@ -102,16 +102,16 @@ INNOV_OFFSET = (0, 3, 6, 7, 8)  # each group's first innovation slot
 GROUP_DOF = (3, 3, 1, 1, 1)
 
 # --- es: complementary ---------------------------------------------------------------
-CS_Q = 0  # 4
-CS_BG = 4  # 3
-CS_P = 7  # 3
-CS_V = 10  # 3
-CS_BA = 13  # 3 (world-axis acceleration bias)
-CS_LAST_T = 16  # 3: time of the last correction per axis
-CS_BB = 19  # the baro's bias (m, reads high), learnt while the rangefinder is valid
-CS_RNG_OK = 20  # 1 while the rangefinder's last sample was valid
-CS_BARO_T = 21  # time of the last baro sample
-CS_SIZE = 22
+CF_Q = 0  # 4
+CF_BG = 4  # 3
+CF_P = 7  # 3
+CF_V = 10  # 3
+CF_BA = 13  # 3 (world-axis acceleration bias)
+CF_LAST_T = 16  # 3: time of the last correction per axis
+CF_BB = 19  # the baro's bias (m, reads high), learnt while the rangefinder is valid
+CF_RNG_OK = 20  # 1 while the rangefinder's last sample was valid
+CF_BARO_T = 21  # time of the last baro sample
+CF_SIZE = 22
 
 # --- es: EKF --------------------------------------------------------------------------
 KS_NOM = 0  # N_NOM: p, v, q, b_g, b_a, b_h, w (the horizon)
@@ -140,7 +140,7 @@ KS_QUEUE_N = KS_QUEUES + 4 * QUEUE * Q_STRIDE  # 4 counts
 KS_GYRO_LAST = KS_QUEUE_N + 4  # 3
 KS_MAT = KS_GYRO_LAST + 3  # 18 scratch: the transition's 3×3 blocks
 KS_SIZE = KS_MAT + 18
-ES_SIZE = max(CS_SIZE, KS_SIZE)
+ES_SIZE = max(CF_SIZE, KS_SIZE)
 
 CHI2_9999 = {1: 15.137, 3: 21.108}  # χ² quantile 0.9999 (scipy.stats.chi2.ppf)
 

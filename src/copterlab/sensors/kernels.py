@@ -66,10 +66,10 @@ from copterlab.sensors.pack import (
     PEND_STEP,
     PEND_T,
     PEND_VEL,
-    R_MAX,
-    R_MIN,
-    R_NOISE,
-    R_POS,
+    RF_MAX,
+    RF_MIN,
+    RF_NOISE,
+    RF_POS,
     S_BARO,
     S_ESC,
     S_GPS,
@@ -517,14 +517,14 @@ def range_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
     r21 = 2.0 * (qy * qz + qw * qx)
     r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
     o = SP_RANGE
-    h = -(x[IDX_POS + 2] + r20 * SP[o + R_POS] + r21 * SP[o + R_POS + 1]
-          + r22 * SP[o + R_POS + 2])
-    lo = SP[o + R_MIN]
-    hi = SP[o + R_MAX]
+    h = -(x[IDX_POS + 2] + r20 * SP[o + RF_POS] + r21 * SP[o + RF_POS + 1]
+          + r22 * SP[o + RF_POS + 2])
+    lo = SP[o + RF_MIN]
+    hi = SP[o + RF_MAX]
     valid = 0.0
     v = hi
     if r22 > 0.0 and h >= 0.0:
-        v = h / r22 + SP[o + R_NOISE] * w0
+        v = h / r22 + SP[o + RF_NOISE] * w0
         if lo <= v <= hi:
             valid = 1.0
         v = min(max(v, lo), hi)

@@ -92,37 +92,37 @@ DEFAULT_DT = 1e-3  # the longest physics sub-step (s)
 REORDER_WINDOW = 16  # frames: a count this far behind the last is a late frame, not a restart
 
 # --- the control array S: configuration, the frame bookkeeping and the counters ----------
-S_LAST = 0  # frame count of the last frame flown (-1: none yet)
-S_RATE = 1  # frame rate the sub-steps are set for (0: none yet)
-S_NSUB = 2
-S_DT = 3  # sub-step, s
-S_K = 4  # physics sub-steps since the reset (the sensors' step index)
-S_T0 = 5  # physics time and step at the last change of rate
-S_K0 = 6
-S_PRIMED = 7  # the sensors have sampled the start state
-S_RANGE_ON = 8
-S_NR = 9
-S_RPM = 10  # 1: report motor.rpm
-S_LOG_DT = 11
-S_LOG_NEXT = 12
-S_LOG_ROW = 13
-S_LOG_SPLIT = 14  # log row the flight after the last reset starts at
-S_HDR = 15  # 3: decode_header's scratch
+SV_LAST = 0  # frame count of the last frame flown (-1: none yet)
+SV_RATE = 1  # frame rate the sub-steps are set for (0: none yet)
+SV_NSUB = 2
+SV_DT = 3  # sub-step, s
+SV_K = 4  # physics sub-steps since the reset (the sensors' step index)
+SV_T0 = 5  # physics time and step at the last change of rate
+SV_K0 = 6
+SV_PRIMED = 7  # the sensors have sampled the start state
+SV_RANGE_ON = 8
+SV_NR = 9
+SV_RPM = 10  # 1: report motor.rpm
+SV_LOG_DT = 11
+SV_LOG_NEXT = 12
+SV_LOG_ROW = 13
+SV_LOG_SPLIT = 14  # log row the flight after the last reset starts at
+SV_HDR = 15  # 3: decode_header's scratch
 # counters
-S_FRAMES = 18
-S_DUP = 19
-S_STALE = 20
-S_MISSED = 21
-S_RESETS = 22
-S_BAD_SIZE = 23
-S_BAD_MAGIC = 24
-S_BAD_RATE = 25
-S_REPLY_LEN = 26  # bytes of the reply in the transmit buffer
-S_BATT = 27  # 1: report the battery's voltage and current (electric propulsion)
-S_SIZE = 28
-COUNTERS = {"frames": S_FRAMES, "duplicates": S_DUP, "out_of_order": S_STALE,
-            "missed": S_MISSED, "resets": S_RESETS, "bad_size": S_BAD_SIZE,
-            "bad_magic": S_BAD_MAGIC, "bad_frame_rate": S_BAD_RATE}
+SV_FRAMES = 18
+SV_DUP = 19
+SV_STALE = 20
+SV_MISSED = 21
+SV_RESETS = 22
+SV_BAD_SIZE = 23
+SV_BAD_MAGIC = 24
+SV_BAD_RATE = 25
+SV_REPLY_LEN = 26  # bytes of the reply in the transmit buffer
+SV_BATT = 27  # 1: report the battery's voltage and current (electric propulsion)
+SV_SIZE = 28
+COUNTERS = {"frames": SV_FRAMES, "duplicates": SV_DUP, "out_of_order": SV_STALE,
+            "missed": SV_MISSED, "resets": SV_RESETS, "bad_size": SV_BAD_SIZE,
+            "bad_magic": SV_BAD_MAGIC, "bad_frame_rate": SV_BAD_RATE}
 
 # sitl_frame's verdicts
 F_STALE = 0  # no reply
@@ -137,20 +137,20 @@ F_NONFINITE = 5  # the model left the finite numbers: reply withheld
 @kernel
 def _advance(x: np.ndarray, u: np.ndarray, P: np.ndarray, SP: np.ndarray, ss: np.ndarray,
              y: np.ndarray, work: np.ndarray, xdot: np.ndarray, S: np.ndarray) -> None:
-    """The physics of one frame: ``S[S_NSUB]`` RK4 steps of ``S[S_DT]`` with the inputs
+    """The physics of one frame: ``S[SV_NSUB]`` RK4 steps of ``S[SV_DT]`` with the inputs
     ``u`` held, the sensors sampling the state after each (the one place SITL steps the
     plant)."""
-    dt = S[S_DT]
-    k0 = S[S_K0]
-    t0 = S[S_T0]
-    k = int(S[S_K])
-    for _ in range(int(S[S_NSUB])):
+    dt = S[SV_DT]
+    k0 = S[SV_K0]
+    t0 = S[SV_T0]
+    k = int(S[SV_K])
+    for _ in range(int(S[SV_NSUB])):
         rk4_step(t0 + (k - k0) * dt, x, u, P, dt, work)
         k += 1
         t = t0 + (k - k0) * dt
         derivative_into(t, x, u, P, xdot)
         sensors_step(k, t, x, xdot, SP, ss, y)
-    S[S_K] = k
+    S[SV_K] = k
 
 
 @kernel
@@ -161,12 +161,12 @@ def _restart(x: np.ndarray, x0: np.ndarray, SP: np.ndarray, ss: np.ndarray, y: n
     sensors_init(SP, ss)
     for i in range(y.shape[0]):
         y[i] = 0.0
-    S[S_K] = 0.0
-    S[S_K0] = 0.0
-    S[S_T0] = 0.0
-    S[S_PRIMED] = 0.0
-    S[S_LOG_NEXT] = 0.0
-    S[S_LOG_SPLIT] = S[S_LOG_ROW]
+    S[SV_K] = 0.0
+    S[SV_K0] = 0.0
+    S[SV_T0] = 0.0
+    S[SV_PRIMED] = 0.0
+    S[SV_LOG_NEXT] = 0.0
+    S[SV_LOG_SPLIT] = S[SV_LOG_ROW]
 
 
 @kernel
@@ -216,30 +216,30 @@ def _outputs(t: float, x: np.ndarray, u: np.ndarray, P: np.ndarray, y: np.ndarra
     for c in range(4):
         out[13 + c] = x[IDX_QUAT + c]
     j = 17
-    nr = int(S[S_NR])
-    if S[S_RANGE_ON] > 0.0:
+    nr = int(S[SV_NR])
+    if S[SV_RANGE_ON] > 0.0:
         out[j] = y[Y_RANGE]
         j += 1
-    if S[S_RPM] > 0.0:
+    if S[SV_RPM] > 0.0:
         for i in range(nr):
             out[j + i] = x[IDX_ROTOR + i] * (30.0 / math.pi)
         j += nr
-    if S[S_BATT] > 0.0:
+    if S[SV_BATT] > 0.0:
         out[j], out[j + 1] = _battery(x, u, P, nr)
 
 
 @kernel
 def _log(t: float, x: np.ndarray, u: np.ndarray, S: np.ndarray, LOG: np.ndarray) -> None:
-    row = int(S[S_LOG_ROW])
-    if t + 1e-12 < S[S_LOG_NEXT] or row >= LOG.shape[0]:
+    row = int(S[SV_LOG_ROW])
+    if t + 1e-12 < S[SV_LOG_NEXT] or row >= LOG.shape[0]:
         return
     LOG[row, 0] = t
     for i in range(x.shape[0]):
         LOG[row, 1 + i] = x[i]
     for a in range(u.shape[0]):
         LOG[row, 1 + x.shape[0] + a] = u[a]
-    S[S_LOG_ROW] = row + 1
-    S[S_LOG_NEXT] = t + S[S_LOG_DT]
+    S[SV_LOG_ROW] = row + 1
+    S[SV_LOG_NEXT] = t + S[SV_LOG_DT]
 
 
 @kernel(python=True)
@@ -249,53 +249,53 @@ def sitl_frame(buf: np.ndarray, n: int, S: np.ndarray, x: np.ndarray, x0: np.nda
                LOG: np.ndarray, tpl: np.ndarray, tx: np.ndarray) -> int:
     """One datagram (``n`` bytes of ``buf``) through the vehicle: a verdict ``F_*`` (or a
     negative ``protocol.BAD_*``). After F_REPLY and F_RESET ``out`` holds the reply's
-    values and ``tx`` the reply itself (``S[S_REPLY_LEN]`` bytes: the template ``tpl``
+    values and ``tx`` the reply itself (``S[SV_REPLY_LEN]`` bytes: the template ``tpl``
     filled in). Nothing but the counters changes for a datagram that is not flown."""
-    hdr = S[S_HDR : S_HDR + 3]
+    hdr = S[SV_HDR : SV_HDR + 3]
     ch = decode_header(buf, n, hdr)
     if ch < 0:
         if ch == -1:
-            S[S_BAD_SIZE] += 1.0
+            S[SV_BAD_SIZE] += 1.0
         elif ch == -2:
-            S[S_BAD_MAGIC] += 1.0
+            S[SV_BAD_MAGIC] += 1.0
         else:
-            S[S_BAD_RATE] += 1.0
+            S[SV_BAD_RATE] += 1.0
         return ch
-    if hdr[H_RATE] != S[S_RATE]:
+    if hdr[H_RATE] != S[SV_RATE]:
         return F_NEED_RATE
     cnt = hdr[H_COUNT]
-    last = S[S_LAST]
+    last = S[SV_LAST]
     verdict = F_REPLY
     if last >= 0.0:
         if cnt == last:
-            S[S_DUP] += 1.0
+            S[SV_DUP] += 1.0
             return F_DUPLICATE
         if cnt < last:
             if cnt != 0.0 and last - cnt <= REORDER_WINDOW:
-                S[S_STALE] += 1.0
+                S[SV_STALE] += 1.0
                 return F_STALE
-            S[S_LOG_NEXT] = -1.0  # the flight ends with its last state
-            _log(S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT], x, u, S, LOG)
+            S[SV_LOG_NEXT] = -1.0  # the flight ends with its last state
+            _log(S[SV_T0] + (S[SV_K] - S[SV_K0]) * S[SV_DT], x, u, S, LOG)
             _restart(x, x0, SP, ss, y, S)
-            S[S_RESETS] += 1.0
+            S[SV_RESETS] += 1.0
             verdict = F_RESET
         elif cnt > last + 1.0:
-            S[S_MISSED] += cnt - last - 1.0
-    S[S_LAST] = cnt
-    S[S_FRAMES] += 1.0
+            S[SV_MISSED] += cnt - last - 1.0
+    S[SV_LAST] = cnt
+    S[SV_FRAMES] += 1.0
     _map_inputs(buf, ch, M, u)
-    if S[S_PRIMED] == 0.0:  # the sensors' first sample: the start state
-        t_start = S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT]
+    if S[SV_PRIMED] == 0.0:  # the sensors' first sample: the start state
+        t_start = S[SV_T0] + (S[SV_K] - S[SV_K0]) * S[SV_DT]
         derivative_into(t_start, x, u, P, xdot)
-        sensors_step(int(S[S_K]), t_start, x, xdot, SP, ss, y)
-        S[S_PRIMED] = 1.0
+        sensors_step(int(S[SV_K]), t_start, x, xdot, SP, ss, y)
+        S[SV_PRIMED] = 1.0
         _log(t_start, x, u, S, LOG)
     _advance(x, u, P, SP, ss, y, work, xdot, S)
-    t = S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT]
+    t = S[SV_T0] + (S[SV_K] - S[SV_K0]) * S[SV_DT]
     if not is_finite(x):
         return F_NONFINITE
     _outputs(t, x, u, P, y, S, out)
-    S[S_REPLY_LEN] = write_reply(tpl, out, tx)
+    S[SV_REPLY_LEN] = write_reply(tpl, out, tx)
     _log(t, x, u, S, LOG)
     return verdict
 
@@ -376,15 +376,15 @@ class SitlVehicle:
         self.work = np.zeros((5, nx))
         self.xdot = np.zeros(nx)
         self.buf = np.zeros(MAX_PACKET, dtype=np.uint8)
-        self.S = np.zeros(S_SIZE)
-        self.S[S_LAST] = -1.0
-        self.S[S_RANGE_ON] = 1.0 if self.rangefinder else 0.0
-        self.S[S_NR] = airframe.n_rotors
-        self.S[S_RPM] = 1.0 if rpm else 0.0
-        self.S[S_LOG_DT] = log_dt
+        self.S = np.zeros(SV_SIZE)
+        self.S[SV_LAST] = -1.0
+        self.S[SV_RANGE_ON] = 1.0 if self.rangefinder else 0.0
+        self.S[SV_NR] = airframe.n_rotors
+        self.S[SV_RPM] = 1.0 if rpm else 0.0
+        self.S[SV_LOG_DT] = log_dt
         n_rpm = airframe.n_rotors if rpm else 0
         battery = self.P[P_MOTOR_KIND] == MOTOR_ELECTRIC
-        self.S[S_BATT] = 1.0 if battery else 0.0
+        self.S[SV_BATT] = 1.0 if battery else 0.0
         self.template = np.frombuffer(json_template(
             rangefinder=self.rangefinder, n_rpm=n_rpm, battery=battery),
             dtype=np.uint8).copy()
@@ -405,18 +405,18 @@ class SitlVehicle:
         n = max(1, math.ceil(frame / self.dt_max - 1e-9))
         dt = frame / n
         S = self.S
-        S[S_T0] = S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT]
-        S[S_K0] = S[S_K]
-        S[S_NSUB], S[S_DT], S[S_RATE] = n, dt, rate_hz
+        S[SV_T0] = S[SV_T0] + (S[SV_K] - S[SV_K0]) * S[SV_DT]
+        S[SV_K0] = S[SV_K]
+        S[SV_NSUB], S[SV_DT], S[SV_RATE] = n, dt, rate_hz
         self.SP = self._pack(dt)
         sensors_init(self.SP, self.ss)
-        S[S_PRIMED] = 0.0
+        S[SV_PRIMED] = 0.0
 
     @property
     def time_s(self) -> float:
         """Physics time since the last (re)start (s)."""
         S = self.S
-        return float(S[S_T0] + (S[S_K] - S[S_K0]) * S[S_DT])
+        return float(S[SV_T0] + (S[SV_K] - S[SV_K0]) * S[SV_DT])
 
     def handle(self, n: int) -> int:
         """Fly the ``n``-byte datagram in :attr:`buf`; the verdict (``F_*`` or a negative
@@ -425,25 +425,25 @@ class SitlVehicle:
                           self.ss, self.y, self.work, self.xdot, self.M, self.out, self.LOG,
                           self.template, self.tx)
         if code == F_NEED_RATE:
-            self.set_rate(int(self.S[S_HDR]))
+            self.set_rate(int(self.S[SV_HDR]))
             code = sitl_frame(self.buf, n, self.S, self.x, self.x0, self.u, self.P, self.SP,
                               self.ss, self.y, self.work, self.xdot, self.M, self.out,
                               self.LOG, self.template, self.tx)
         if code == F_RESET:
             self._split()
-        if self.S[S_LOG_ROW] >= LOG_CHUNK - 2:  # a frame logs at most two rows
-            moved = int(self.S[S_LOG_ROW])
+        if self.S[SV_LOG_ROW] >= LOG_CHUNK - 2:  # a frame logs at most two rows
+            moved = int(self.S[SV_LOG_ROW])
             self._chunks.append(self.LOG[:moved])
             self.LOG = np.zeros_like(self.LOG)
-            self.S[S_LOG_ROW] = 0.0
-            self.S[S_LOG_SPLIT] -= moved
+            self.S[SV_LOG_ROW] = 0.0
+            self.S[SV_LOG_SPLIT] -= moved
         return code
 
     def reply(self, code: int) -> np.ndarray | None:
         """The datagram answering verdict ``code`` (a view of the transmit buffer): the JSON
         reply, the last one again for a duplicate, None for a frame not answered."""
-        if code == F_REPLY or code == F_RESET or (code == F_DUPLICATE and self.S[S_REPLY_LEN]):
-            return self.tx[: int(self.S[S_REPLY_LEN])]
+        if code == F_REPLY or code == F_RESET or (code == F_DUPLICATE and self.S[SV_REPLY_LEN]):
+            return self.tx[: int(self.S[SV_REPLY_LEN])]
         return None
 
     def feed(self, data: bytes) -> bytes | None:
@@ -460,19 +460,19 @@ class SitlVehicle:
         return {k: int(self.S[i]) for k, i in COUNTERS.items()}
 
     def _rows(self) -> np.ndarray:
-        return np.concatenate([*self._chunks, self.LOG[: int(self.S[S_LOG_ROW])]])
+        return np.concatenate([*self._chunks, self.LOG[: int(self.S[SV_LOG_ROW])]])
 
     def _split(self) -> None:
         """At a reset: the rows before the new flight become a finished flight."""
         rows = self._rows()
-        cut = len(rows) - (int(self.S[S_LOG_ROW]) - int(self.S[S_LOG_SPLIT]))
+        cut = len(rows) - (int(self.S[SV_LOG_ROW]) - int(self.S[SV_LOG_SPLIT]))
         if cut > 0:
             self._flights.append(self._flight(rows[:cut]))
         keep = rows[cut:]
         self._chunks = []
         self.LOG[: len(keep)] = keep
-        self.S[S_LOG_ROW] = len(keep)
-        self.S[S_LOG_SPLIT] = 0.0
+        self.S[SV_LOG_ROW] = len(keep)
+        self.S[SV_LOG_SPLIT] = 0.0
 
     def _flight(self, rows: np.ndarray) -> Flight:
         nx = self.airframe.n_states

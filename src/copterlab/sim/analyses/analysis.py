@@ -32,7 +32,7 @@ from copterlab.missions.reference import hold_reference
 from copterlab.sim.loop.closed_loop import closed_loop_run, loop_setup, new_bundle
 from copterlab.trim import START_ALTITUDE_M  # the analyses start here
 
-AXES = ("altitude", "roll", "pitch", "yaw", "north", "east")
+STEP_AXES = ("altitude", "roll", "pitch", "yaw", "north", "east")
 DEFAULT_SIZE = {"altitude": 1.0, "north": 1.0, "east": 1.0, "roll": math.radians(10.0),
                 "pitch": math.radians(10.0), "yaw": math.radians(90.0)}
 LINEAR_AXES = ("altitude", "north", "east")  # stepped in m; the others in rad
@@ -52,8 +52,8 @@ def output_of(axis: str, x: np.ndarray) -> float:
 
 def check_axis(axis: str) -> None:
     """An unknown axis is bad input (AXIS names the command-line argument)."""
-    if axis not in AXES:
-        raise InputError(f"AXIS: unknown axis {axis!r} (one of {', '.join(AXES)})")
+    if axis not in STEP_AXES:
+        raise InputError(f"AXIS: unknown axis {axis!r} (one of {', '.join(STEP_AXES)})")
 
 
 def step_reference(axis: str, size: float, trim) -> tuple[np.ndarray, str, float, float]:
