@@ -46,7 +46,7 @@ def fly_copterlab(seconds: float, rate_hz: int) -> tuple[float, int]:
     from copterlab.airframe import load_airframe
     from copterlab.control.cascade import REF_SIZE
     from copterlab.missions.reference import hold_reference
-    from copterlab.sim.loop.batch import plan_batch, vehicle_arrays
+    from copterlab.sim.loop.batch_plan import plan_batch, vehicle_arrays
     from copterlab.sim.loop.closed_loop import closed_loop_run, new_bundle
 
     a = load_airframe("quad-x-f450")

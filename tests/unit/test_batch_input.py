@@ -103,8 +103,9 @@ def test_other_arguments(tri, no_setup):
 
 def test_override_names_documented(tri):
     from copterlab.sim.loop import batch
+    from copterlab.sim.loop.batch_patch import override_names
 
-    names = batch.override_names(tri)
+    names = override_names(tri)
     for must in ("mass_kg", "inertia_kg_m2.0.0", "inertia_kg_m2.2.2", "thrust_coeff_scale",
                  "control.rate.roll.kp", "control.att_kp.2", "control.vel.down.kp",
                  "x0_offset.pos_n_m", "x0_offset.vel_d_m_s", "wind.seed"):

@@ -16,7 +16,7 @@ from copterlab.control.registry import (
 )
 from copterlab.dynamics import pack_params
 from copterlab.errors import InputError
-from copterlab.sim.loop.batch import override_names, patch_vehicle
+from copterlab.sim.loop.batch_patch import override_names, patch_vehicle
 from copterlab.sim.loop.paths import TGT_P, apply_parameters, parameter_paths, patch_table
 
 

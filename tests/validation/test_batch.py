@@ -23,13 +23,8 @@ from copterlab.dynamics import (
 from copterlab.missions import parse_wind_spec
 from copterlab.missions.reference import hold_reference
 from copterlab.sim.loop import layout as core
-from copterlab.sim.loop.batch import (
-    estimate_bytes,
-    plan_batch,
-    run_plan,
-    simulate_batch,
-    vehicle_arrays,
-)
+from copterlab.sim.loop.batch import run_plan, simulate_batch
+from copterlab.sim.loop.batch_plan import estimate_bytes, plan_batch, vehicle_arrays
 from copterlab.sim.loop.closed_loop import closed_loop_run, new_bundle
 
 

@@ -111,7 +111,8 @@ def test_a_chunked_run_equals_the_whole_with_sensors(tricopter):
 
 
 def test_a_batched_vehicle_equals_its_single_run_with_sensors(tricopter):
-    from copterlab.sim.loop.batch import plan_batch, run_plan, vehicle_arrays
+    from copterlab.sim.loop.batch import run_plan
+    from copterlab.sim.loop.batch_plan import plan_batch, vehicle_arrays
     from copterlab.sim.loop.closed_loop import closed_loop_run, new_bundle
 
     plan = plan_batch(tricopter, "path", n=3, duration_s=4.0,

@@ -3,7 +3,7 @@
 A :class:`Fleet` holds every vehicle's packed arrays as ``[vehicle, slot]`` rows (a
 vehicle's row is contiguous): its bundle (:mod:`copterlab.sim.loop.layout`), plant,
 controller and wind parameters, patched per episode by the domain randomisation
-(:func:`copterlab.sim.loop.batch.patch_vehicle`, the batch's own patcher). One agent step
+(:func:`copterlab.sim.loop.batch_patch.patch_vehicle`, the batch's own patcher). One agent step
 writes each vehicle's command into its controller state
 (:mod:`copterlab.control.command`) and flies ``steps_per_action`` physics steps of
 every vehicle with :func:`copterlab.sim.loop.stages.run_steps` — the stages a single run
@@ -28,7 +28,7 @@ from copterlab.jit import salted
 from copterlab.missions.reference import reference_at
 from copterlab.missions.wind import W_SEED
 from copterlab.sensors.pack import SP_NR, SP_SEED, Y_BASE_SIZE
-from copterlab.sim.loop.batch import patch_vehicle, patched_loop_options
+from copterlab.sim.loop.batch_patch import patch_vehicle, patched_loop_options
 from copterlab.sim.loop.layout import (
     EV_TOUCHDOWN,
     EV_VZ_TOUCHDOWN,

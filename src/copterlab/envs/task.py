@@ -228,7 +228,7 @@ def _randomize(randomize, af: Airframe, run: MissionRun) -> tuple:
             close = difflib.get_close_matches(str(name), list(table), n=3, cutoff=0.5)
             hint = f" (did you mean {', '.join(close)}?)" if close else ""
             raise InputError(f"randomize: unknown parameter {name!r} for {af.name}{hint}; "
-                             "see copterlab.sim.loop.batch.override_names")
+                             "see copterlab.sim.loop.batch_patch.override_names")
         parsed = parse_spec(spec, repr(name), option="randomize")
         ents, rule = table[name]
         t0, k0, o0 = ents[0]
@@ -304,7 +304,7 @@ def make_task(task: str, *, airframe="tricopter", sensors: str = "ideal", wind=N
     WindSpec (None: the mission's); ``dt_control``: the agent's step (s), a whole number
     of controller samples; ``episode_s``: truncation time (None: the task's default);
     ``action``: one of :data:`ACTIONS`; ``randomize``: parameter name → Monte Carlo SPEC
-    drawn at every reset (the names of :func:`copterlab.sim.loop.batch.override_names`
+    drawn at every reset (the names of :func:`copterlab.sim.loop.batch_patch.override_names`
     except ``wind.seed``; the turbulence seed is drawn every episode anyway); ``dt``:
     the physics step (s). Every error is one InputError naming the argument."""
     from copterlab.control.config import controller_dt, load_gains

@@ -9,7 +9,8 @@ import time
 import numpy as np
 
 from copterlab.errors import InputError
-from copterlab.sim.loop.batch import batch_kernel, plan_batch, run_plan, vehicle_arrays
+from copterlab.sim.loop.batch import batch_kernel, run_plan
+from copterlab.sim.loop.batch_plan import plan_batch, vehicle_arrays
 from copterlab.sim.loop.closed_loop import closed_loop_run, new_bundle
 from copterlab.sim.loop.layout import Q_SUMMARY, STATUS_NAMES
 from copterlab.sim.loop.stages import run_steps
@@ -69,7 +70,7 @@ def run_benchmark(*, airframe: str = "tricopter", mission: str = "hover", n_batc
     a = load_airframe(airframe)
     rng = np.random.default_rng(20251213)
     if isinstance(n_batch, int) and not isinstance(n_batch, bool) and n_batch > 0:
-        from copterlab.sim.loop.batch import _fmt_bytes, available_memory_bytes
+        from copterlab.sim.loop.batch_plan import _fmt_bytes, available_memory_bytes
 
         # the two drawn parameters alone, before plan_batch checks the batch's whole need
         need, avail = 16 * n_batch, available_memory_bytes()

@@ -201,7 +201,8 @@ def _warm_simulate() -> None:
 def _warm_batch() -> None:
     """The parallel batch kernel of Monte Carlo studies, sweeps and ``simulate_batch``."""
     from copterlab.airframe import load_airframe
-    from copterlab.sim.loop.batch import plan_batch, run_plan
+    from copterlab.sim.loop.batch import run_plan
+    from copterlab.sim.loop.batch_plan import plan_batch
 
     run_plan(plan_batch(load_airframe("tricopter"), "hover", n=2, duration_s=0.002))
 

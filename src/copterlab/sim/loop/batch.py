@@ -61,21 +61,8 @@ from copterlab.integrate import DEFAULT_DT
 from copterlab.jit import salted
 from copterlab.logschema import CHARGE_USED
 from copterlab.sensors.pack import SP_NR, Y_BASE_SIZE
-from copterlab.sim.loop.batch_patch import (  # noqa: F401  (re-exported: the batch's public names)
-    _col,
-    override_names,
-    patch_vehicle,
-    patched_loop_options,
-)
-from copterlab.sim.loop.batch_plan import (  # noqa: F401  (re-exported)
-    BatchPlan,
-    _fmt_bytes,
-    available_memory_bytes,
-    estimate_bytes,
-    plan_batch,
-    plan_loop_options,
-    vehicle_arrays,
-)
+from copterlab.sim.loop.batch_patch import _col, patch_vehicle
+from copterlab.sim.loop.batch_plan import BatchPlan, plan_batch, plan_loop_options
 from copterlab.sim.loop.layout import (
     EV_LATCHED,
     EV_T_LATCH,

@@ -148,7 +148,7 @@ def _validate(airframe: Airframe, n: object, overrides: dict | None, controller:
             extra = (" (control.* overrides need the pid controller)"
                      if str(name).startswith("control.") and controller != "pid" else "")
             raise InputError(f"overrides: unknown name {name!r} for {airframe.name}{hint}"
-                             f"{extra}; see copterlab.sim.loop.batch.override_names")
+                             f"{extra}; see copterlab.sim.loop.batch_patch.override_names")
         try:
             v = np.asarray(arr, dtype=float)
         except (TypeError, ValueError):

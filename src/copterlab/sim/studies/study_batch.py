@@ -25,7 +25,8 @@ import numpy as np
 
 from copterlab.control.cascade import REF_SIZE
 from copterlab.errors import CopterlabError
-from copterlab.sim.loop.batch import BatchPlan, run_plan
+from copterlab.sim.loop.batch import run_plan
+from copterlab.sim.loop.batch_plan import BatchPlan
 from copterlab.sim.loop.layout import EV_SIZE, GR_SIZE, L_EV, L_GR, L_SM, SM_STATUS
 from copterlab.sim.loop.paths import parameter_paths
 from copterlab.sim.studies.sweep import fill_row, sample_flight, sample_values

@@ -90,7 +90,7 @@ def check_study_size(n_samples: int, option: str) -> None:
         raise InputError(f"{option}: {n_samples} flights is more than the "
                          f"{MAX_STUDY_SAMPLES} one study may fly (split it into several "
                          "studies)")
-    from copterlab.sim.loop.batch import _fmt_bytes, available_memory_bytes
+    from copterlab.sim.loop.batch_plan import _fmt_bytes, available_memory_bytes
 
     need, avail = n_samples * ROW_BYTES, available_memory_bytes()
     if need > avail:
