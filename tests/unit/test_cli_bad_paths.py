@@ -167,9 +167,9 @@ def test_the_study_limit_is_one_number() -> None:
 
 
 def test_results_that_would_not_fit_in_memory_are_refused(monkeypatch) -> None:
-    import copterlab.sim.loop.batch as batch
+    import copterlab.sim.loop.batch_plan as batch_plan
 
-    monkeypatch.setattr(batch, "available_memory_bytes", lambda: 1_000_000)
+    monkeypatch.setattr(batch_plan, "available_memory_bytes", lambda: 1_000_000)
     with pytest.raises(InputError, match=r"^--grid: the results of 1000 flights need about "
                                          r".* of memory, more than the 1 MB available"):
         check_study_size(1000, "--grid")
