@@ -238,8 +238,8 @@ def dispatch_module():
         return _DISPATCH["module"]
     src = dispatch_source()
     h = hashlib.sha256(src.encode()).hexdigest()[:16]
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(tempfile.gettempdir(),
-                                                              f"copterlab-{os.getuid()}")
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        tempfile.gettempdir(), f"copterlab-{getattr(os, 'getuid', lambda: 0)()}")
     d = Path(base) / "copterlab-dispatch"
     path = d / f"controllers_{h}.py"
     if not path.exists():  # written once: numba's cache of it checks the file's stamp
