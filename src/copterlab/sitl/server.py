@@ -23,7 +23,7 @@ from pathlib import Path
 
 from copterlab.errors import InputError
 from copterlab.sitl.protocol import BAD_NAMES
-from copterlab.sitl.vehicle import F_NONFINITE, F_RESET, S_FRAMES, S_RATE, SitlVehicle
+from copterlab.sitl.vehicle import F_NONFINITE, F_RESET, SV_FRAMES, SV_RATE, SitlVehicle
 
 DEFAULT_PORT = 9002
 LOG_FIRST = 10  # bad datagrams logged of each kind before only every 1000th is
@@ -117,15 +117,15 @@ def serve(vehicle: SitlVehicle, sock: socket.socket, *,
                     peer = f"{addr[0]}:{addr[1]}"
                     if peer not in peers:
                         peers.append(peer)
-                    say(f"serving {peer} (frame rate {int(vehicle.S[S_RATE])} Hz)")
+                    say(f"serving {peer} (frame rate {int(vehicle.S[SV_RATE])} Hz)")
                 if code == F_RESET:
                     say(f"frame count restarted: the vehicle is back on the ground "
                         f"(reset {vehicle.counters()['resets']})")
-                if max_frames is not None and vehicle.S[S_FRAMES] >= max_frames:
+                if max_frames is not None and vehicle.S[SV_FRAMES] >= max_frames:
                     ended = "max_frames"
                     break
                 # a busy link never times out: ``stop`` asked every STOP_EVERY frames too
-                if stop is not None and vehicle.S[S_FRAMES] % STOP_EVERY == 0 and stop():
+                if stop is not None and vehicle.S[SV_FRAMES] % STOP_EVERY == 0 and stop():
                     break
             elif code < 0:
                 kind = BAD_NAMES[code]
