@@ -35,6 +35,15 @@ import numpy as np
 
 from copterlab.airframe.model import IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL
 from copterlab.allocation import allocate_scalar, thrust_to_speed
+from copterlab.control.hte import (
+    HP_ON,
+    HP_SIZE,
+    HS_INIT,
+    HS_SIZE,
+    HS_Z0,
+    hte_set_thrust,
+    hte_update,
+)
 from copterlab.control.pid import PID_DT, PID_SIZE, PS_SIZE, pid_step_at
 from copterlab.frames import (
     euler_to_quat_scalar,
@@ -86,7 +95,8 @@ C_BREAK = 31  # loop opened for margin analysis (BREAK_* index), -1 for none
 C_BREAK_VAL = 32  # signal injected where the loop is opened
 C_ATT_KI = 33  # 3: integral gain per body axis on the attitude error (1/s²)
 C_ATT_I_ERR = 36  # rad: the attitude integrator fades out over errors this large (PX4's)
-C_PID = 37  # 6 PID blocks: vel n, e, d, rate p, q, r
+C_HTE = 37  # the hover-thrust estimator's parameter block (control/hte.py)
+C_PID = C_HTE + HP_SIZE  # 6 PID blocks: vel n, e, d, rate p, q, r
 C_ROTOR_B = C_PID + 6 * PID_SIZE  # n_rotors drag-torque coefficients (throttle inverse)
 # then the allocation pack (copterlab.allocation.pack_allocation) at alloc_base(C)
 
@@ -102,7 +112,8 @@ LOOP_NAMES = ("position_n", "position_e", "position_d", "velocity_n", "velocity_
 # --- controller state ---
 CS_PID = 0  # 6 PS blocks
 CS_ATT_INT = 6 * PS_SIZE  # 3: the attitude integrators (rad/s of body-rate command)
-CS_FLAGS = CS_ATT_INT + 3  # last saturation flags
+CS_HTE = CS_ATT_INT + 3  # the hover-thrust estimator's state block (control/hte.py)
+CS_FLAGS = CS_HTE + HS_SIZE  # last saturation flags
 CS_BREAK_OUT = CS_FLAGS + 1  # the opened loop's own output (margin analysis)
 CS_SIZE = CS_BREAK_OUT + 1
 
@@ -208,6 +219,16 @@ def cascade_wrench(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray
     actuator commands (:func:`cascade_allocate`)."""
     m = C[C_MASS]
     g = C[C_G]
+    if C[C_HTE + HP_ON] != 0.0:
+        # the hover-thrust estimate sets the mass of the thrust model, m = T_h/g. Unlike
+        # PX4's updateHoverThrust, the vertical velocity integrator is not rescaled to hold
+        # the thrust: the estimate converges within the first second of flight, faster than
+        # the integrator, and holding the thrust would hand the mismatch back to the slow
+        # integrator; the filtered estimate moves by a fraction of a newton a sample, so
+        # the thrust does not jump either way
+        th = hte_update(C, C_HTE, cs, CS_HTE, x[IDX_VEL + 2], x[IDX_POS + 2],
+                        C[C_PID + 3 * PID_SIZE + PID_DT])
+        m = th / g
     qw, qx, qy, qz = x[IDX_QUAT], x[IDX_QUAT + 1], x[IDX_QUAT + 2], x[IDX_QUAT + 3]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_rotmat_scalar(qw, qx, qy, qz)
     mode = int(C[C_MODE])
@@ -264,6 +285,8 @@ def cascade_wrench(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray
         thrust = -fz / max(r22, 0.2)
     if thrust < 0.0:
         thrust = 0.0
+    if C[C_HTE + HP_ON] != 0.0:
+        hte_set_thrust(cs, CS_HTE, thrust * r22)
 
     attitude_wrench(x, r20, r21, r22, d0, d1, d2, d3, ref[REF_YAW_RATE], thrust, C, cs,
                     wrench)
@@ -332,6 +355,8 @@ def cascade_dynamic_mask() -> np.ndarray:
     mask = np.ones(CS_SIZE, dtype=bool)
     for k in range(6):
         mask[CS_PID + k * PS_SIZE + PS_INIT] = False
+    mask[CS_HTE + HS_INIT] = False
+    mask[CS_HTE + HS_Z0] = False
     mask[CS_FLAGS] = False
     mask[CS_BREAK_OUT] = False
     return mask

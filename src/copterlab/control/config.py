@@ -26,6 +26,7 @@ from copterlab.control.cascade import (
     C_ATT_KP,
     C_BREAK,
     C_G,
+    C_HTE,
     C_I0,
     C_INERTIA,
     C_KIND,
@@ -46,6 +47,13 @@ from copterlab.control.cascade import (
     CTRL_CASCADE,
     MODE_ATTITUDE,
     MODE_POSITION,
+)
+from copterlab.control.hte import (
+    HP_SIZE,
+    HoverThrustConfig,
+    hte_from_dict,
+    hte_to_toml,
+    pack_hte,
 )
 from copterlab.control.pid import PID_SIZE, PIDGains, pack_pid
 from copterlab.errors import InputError
@@ -71,6 +79,8 @@ class CascadeGains:
     rate_hz: float = 500.0
     delay_samples: int = 0
     source: str = ""
+    # the hover-thrust estimator (control/hte.py), both controllers
+    hover_thrust: HoverThrustConfig = HoverThrustConfig()
 
 
 _PID_KEYS = {"kp", "ki", "kd", "kp_neg", "ki_neg", "kd_neg", "setpoint_weight_p",
@@ -116,7 +126,8 @@ def gains_from_dict(d: dict, *, file: str = "<gains>") -> CascadeGains:
     """Cascade gains from a parsed gains TOML file (as :func:`load_gains` reads); defaults
     rate_hz 500 Hz, no delay, tilt_max 35°, velocity limits 3 m/s (xy) and 2 m/s (z). An
     unknown, missing or out-of-range key raises InputError naming ``file`` and the key."""
-    top = {"source", "rate_hz", "delay_samples", "position", "velocity", "attitude", "rate"}
+    top = {"source", "rate_hz", "delay_samples", "position", "velocity", "attitude", "rate",
+           "hover_thrust"}
     unknown = set(d) - top
     if unknown:
         raise InputError(f"{file}: {sorted(unknown)[0]}: unknown key")
@@ -173,6 +184,7 @@ def gains_from_dict(d: dict, *, file: str = "<gains>") -> CascadeGains:
         rate_hz=float(rate_hz),
         delay_samples=delay,
         source=str(d.get("source", "")),
+        hover_thrust=hte_from_dict(d.get("hover_thrust", {}), file=file),
     )
 
 
@@ -250,6 +262,7 @@ def gains_to_toml(gains: CascadeGains, *, header: tuple[str, ...] = ()) -> str:
               "[rate]", f"rate_max_rad_s = {[float(k) for k in gains.rate_max_rad_s]!r}", ""]
     for axis, g in zip(("roll", "pitch", "yaw"), gains.rate, strict=True):
         lines += _pid_toml(f"rate.{axis}", g)
+    lines += hte_to_toml(gains.hover_thrust)
     return "\n".join(lines)
 
 
@@ -305,6 +318,7 @@ def pack_cascade(airframe: Airframe, gains: CascadeGains, *, physics_dt: float,
         C[C_I0] = prop.motor.no_load_current_a
     for k, g in enumerate((*gains.vel, *gains.rate)):
         C[C_PID + k * PID_SIZE : C_PID + (k + 1) * PID_SIZE] = pack_pid(g, dt_c)
+    C[C_HTE : C_HTE + HP_SIZE] = pack_hte(gains.hover_thrust, C[C_MASS] * G0, dt_c, G0)
     C[C_ROTOR_B : C_ROTOR_B + nr] = [r.torque_coeff for r in airframe.rotors]
     C[C_ROTOR_B + nr :] = A
     return C

@@ -26,6 +26,16 @@ from copterlab.control.cascade import (
     REF_VEL,
     REF_YAW,
 )
+from copterlab.control.hte import (
+    HP_ON,
+    HP_SIZE,
+    HP_W0,
+    HS_SIZE,
+    HoverThrustConfig,
+    hte_set_thrust,
+    hte_update,
+    pack_hte,
+)
 from copterlab.frames import euler_to_quat_scalar, quat_mul_scalar
 from copterlab.jit import kernel
 
@@ -42,15 +52,28 @@ L_POS_ERR_MAX = 11  # m: position errors are clipped (large steps ask for bounde
 L_YAW_ERR_MAX = 12  # rad
 L_V_TRIM = 13  # V: the bus voltage at the trim (throttles scaled by L_V_TRIM / v_bus); 0: off
 L_ATT_I_ERR = 14  # rad: attitude mode's roll/pitch integrators fade out over this error
-L_HEADER = 15
+L_KT = 15  # motor torque constant, N·m/A (the throttle's motor inverse, hover-thrust trim)
+L_RM = 16  # motor resistance, ohm
+L_I0 = 17  # motor no-load current, A
+L_HTE = 18  # the hover-thrust estimator's parameter block (control/hte.py)
+L_HEADER = L_HTE + HP_SIZE
 # then: rotor trim speeds (nr), servo trim angles (ns), u0 (nr + ns), K ((nr+ns) × nz),
-# servo angle limits (2 ns)
+# servo angle limits (2 ns), rotor drag-torque coefficients (nr)
 
 # controller state: the four integrators. Position mode: north, east, down position
 # error and yaw error; attitude mode: roll and pitch attitude error (slots 0, 1, where
 # the horizontal position's would be: not fed back there), down position, yaw
 LS_INT = 0
-LS_SIZE = 4
+LS_HTE = 4  # the hover-thrust estimator's state block (control/hte.py)
+LS_SIZE = LS_HTE + HS_SIZE
+
+
+@kernel
+def _throttle(C: np.ndarray, b: float, speed: float) -> float:
+    """The steady-state motor inverse at the trim's bus voltage: the throttle that holds
+    ``speed`` (rad/s) against the drag torque ``b·Ω²`` (the cascade's)."""
+    i_m = b * speed * speed / C[L_KT] + C[L_I0]
+    return (i_m * C[L_RM] + C[L_KT] * speed) / C[L_V_TRIM]
 
 
 @kernel
@@ -71,6 +94,24 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
     o_u0 = o_st + ns
     o_k = o_u0 + nu
     o_lim = o_k + nu * nz
+    o_b = o_lim + 2 * ns
+    # hover-thrust estimation (PX4's MPC_USE_HTE): the trim follows the estimated hover
+    # thrust T_h, rotor speeds by √(T_h/W₀) (thrust ∝ Ω²), throttles through the motor
+    # inverse at the trim's bus voltage; off (or T_h = W₀) it is the designed trim
+    hte = C[L_HTE + HP_ON] != 0.0
+    sr = 1.0
+    if hte:
+        th = hte_update(C, L_HTE, cs, LS_HTE, x[IDX_VEL + 2], x[IDX_POS + 2], C[L_DT])
+        sr = math.sqrt(th / C[L_HTE + HP_W0])
+        s_now = 0.0
+        s_trim = 0.0
+        for i in range(nr):
+            s_now += x[IDX_ROTOR + i] * x[IDX_ROTOR + i]
+            s_trim += C[o_rt + i] * C[o_rt + i]
+        qa, qb = x[IDX_QUAT + 1], x[IDX_QUAT + 2]
+        # this sample's vertical thrust in the nominal model's newtons: W₀ at the trim
+        hte_set_thrust(cs, LS_HTE, C[L_HTE + HP_W0] * s_now / s_trim
+                       * (1.0 - 2.0 * (qa * qa + qb * qb)))
     attitude_mode = int(C[L_MODE]) == MODE_ATTITUDE
     pmax = C[L_POS_ERR_MAX]
     # K was designed at heading 0: express horizontal errors in the heading frame
@@ -124,6 +165,13 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
     flags = 0
     for a in range(nu):
         v = C[o_u0 + a]
+        if hte and a < nr:
+            w_t = C[o_rt + a]
+            w_h = w_t * sr
+            if C[L_THROTTLE] > 0.0:
+                v += (_throttle(C, C[o_b + a], w_h) - _throttle(C, C[o_b + a], w_t))
+            else:
+                v += w_h - w_t
         kr = o_k + a * nz
         v -= C[kr] * z0
         v -= C[kr + 1] * z1
@@ -138,7 +186,7 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
         v -= C[kr + 10] * z10
         v -= C[kr + 11] * z11
         for i in range(nr):
-            v -= C[kr + 12 + i] * (x[IDX_ROTOR + i] - C[o_rt + i])
+            v -= C[kr + 12 + i] * (x[IDX_ROTOR + i] - C[o_rt + i] * sr)
         for j in range(ns):
             v -= C[kr + 12 + nr + j] * (x[IDX_ROTOR + nr + j] - C[o_st + j])
         v -= C[kr + ne] * i0
@@ -218,9 +266,11 @@ def _check_weights(Q: np.ndarray, R: np.ndarray) -> None:
 
 def design_lqr(airframe, *, dt_ctrl: float, weights: LQRWeights | None = None,
                mode: str = "position", position_error_max_m: float = 1.0,
-               yaw_error_max_rad: float = 0.6) -> tuple[np.ndarray, dict]:
+               yaw_error_max_rad: float = 0.6,
+               hover_thrust: HoverThrustConfig | None = None) -> tuple[np.ndarray, dict]:
     """LQR gains on the hover linearization with integral action; returns the packed
-    controller and a summary (closed-loop eigenvalues, weights used)."""
+    controller and a summary (closed-loop eigenvalues, weights used). ``hover_thrust``
+    configures the hover-thrust estimator (control/hte.py; default off)."""
     import control
 
     from copterlab.linearize import linearize
@@ -276,7 +326,7 @@ def design_lqr(airframe, *, dt_ctrl: float, weights: LQRWeights | None = None,
     nz = n + 4
     K = np.zeros((m, nz))  # the kernel's layout: every error state, then 4 integrators
     K[:, keep + list(range(n, nz))] = np.asarray(Kr)
-    C = np.zeros(L_HEADER + nr + ns + m + m * nz + 2 * ns)
+    C = np.zeros(L_HEADER + nr + ns + m + m * nz + 2 * ns + nr)
     C[L_KIND] = CTRL_LQR
     C[L_MODE] = MODE_ATTITUDE if mode == "attitude" else MODE_POSITION
     C[L_POS_ERR_MAX] = position_error_max_m
@@ -288,6 +338,17 @@ def design_lqr(airframe, *, dt_ctrl: float, weights: LQRWeights | None = None,
         from copterlab.trim import hover_trim
 
         C[L_V_TRIM] = hover_trim(airframe, altitude_m=1.0).battery_voltage_v
+        from copterlab.propulsion import torque_constant
+
+        prop = airframe.propulsion
+        C[L_KT] = torque_constant(prop.motor.kv_rpm_per_v)
+        C[L_RM] = prop.motor.resistance_ohm
+        C[L_I0] = prop.motor.no_load_current_a
+    from copterlab.units import G0
+
+    C[L_HTE : L_HTE + HP_SIZE] = pack_hte(hover_thrust, airframe.mass_kg * G0, dt_ctrl, G0)
+    o_b = L_HEADER + nr + ns + m + m * nz + 2 * ns
+    C[o_b : o_b + nr] = [r.torque_coeff for r in airframe.rotors]
     x0 = lm.x0
     C[L_QTRIM : L_QTRIM + 4] = x0[IDX_QUAT : IDX_QUAT + 4]
     C[L_HEADER : L_HEADER + nr] = x0[IDX_ROTOR : IDX_ROTOR + nr]

@@ -63,7 +63,7 @@ def _build_lqr(airframe, gains, dt, dt_c, mode, options):
     from copterlab.control.lqr import LS_SIZE, design_lqr
 
     C, info = design_lqr(airframe, dt_ctrl=dt_c, weights=options.get("lqr_weights"),
-                         mode=mode)
+                         mode=mode, hover_thrust=gains.hover_thrust)
     return C, np.zeros(LS_SIZE), info
 
 
