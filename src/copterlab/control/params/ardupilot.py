@@ -318,7 +318,8 @@ def export_ardupilot(airframe: Airframe, gains: CascadeGains, hp: HoverPoint) ->
     put("MOT_SPIN_MIN", st.spin_min, "ArduPilot default")
     put("MOT_SPIN_MAX", st.spin_max, "ArduPilot default")
     put("MOT_THST_HOVER", lin.hover_throttle, "hover trim through the thrust curve")
-    put("MOT_HOVER_LEARN", 0, "copterlab's controller knows its mass")
+    put("MOT_HOVER_LEARN", 1 if gains.hover_thrust.enabled else 0,
+        "hover_thrust.enabled (control/hte.py: learnt in flight, not saved)")
     if prop is not None:
         cells = prop.battery.cells
         put("MOT_BAT_VOLT_MAX", st.volt_max, f"4.2 V × {cells} cells")

@@ -228,7 +228,7 @@ def _ardupilot() -> dict[str, ParamSpec]:
     _add(t, "MOT_BAT_VOLT_MAX", "V", 6.0, 53.0, 0.0, mo, zero_disables=True)
     _add(t, "MOT_BAT_VOLT_MIN", "V", 6.0, 42.0, 0.0, mo, zero_disables=True)
     _add(t, "MOT_HOVER_LEARN", "", 0, 2, 2, mo, integer=True, role="info",
-         why="hover-throttle learning: copterlab's controller knows its mass exactly")
+         why="hover-throttle learning: copterlab's hover_thrust.enabled (control/hte.py)")
     _add(t, "MOT_PWM_MIN", "PWM", 0.0, 2000.0, 0.0, mo, role="info",
          why="the ESC's 0..1 throttle is taken as MOT_PWM_MIN..MOT_PWM_MAX")
     _add(t, "MOT_PWM_MAX", "PWM", 0.0, 2000.0, 0.0, mo, role="info",
@@ -308,7 +308,7 @@ def _px4() -> dict[str, ParamSpec]:
     _add(t, "MPC_TILTMAX_AIR", "deg", 20.0, 89.0, 45.0, lim)
     _add(t, "MPC_THR_HOVER", "norm", 0.1, 0.8, 0.5, "mc_pos_control")
     _add(t, "MPC_USE_HTE", "", 0, 1, 1, "mc_pos_control", integer=True, role="info",
-         why="hover-thrust estimator: copterlab's controller knows its mass exactly")
+         why="hover-thrust estimator: copterlab's hover_thrust.enabled (control/hte.py)")
     _add(t, "MPC_VELD_LP", "Hz", 0.0, 50.0, 5.0, "mc_pos_control", zero_disables=True)
     _add(t, "IMU_DGYRO_CUTOFF", "Hz", 0.0, 1000.0, 30.0, "imu_gyro", zero_disables=True)
     _add(t, "IMU_GYRO_CUTOFF", "Hz", 0.0, 1000.0, 40.0, "imu_gyro", zero_disables=True,

@@ -271,7 +271,8 @@ def export_px4(airframe: Airframe, gains: CascadeGains, hp: HoverPoint) -> Expor
     put("MPC_Z_VEL_MAX_DN", gains.vel_max_z_m_s, "position.vel_max_z_m_s")
     put("MPC_TILTMAX_AIR", math.degrees(gains.tilt_max_rad), "attitude.tilt_max_deg")
     put("MPC_THR_HOVER", lin.hover_thrust, "hover trim through THR_MDL_FAC and the mix")
-    put("MPC_USE_HTE", 0, "copterlab's controller knows its mass")
+    put("MPC_USE_HTE", 1 if gains.hover_thrust.enabled else 0,
+        "hover_thrust.enabled (control/hte.py: the same estimator)")
     prop = airframe.propulsion
     if prop is not None:
         put("BAT1_N_CELLS", prop.battery.cells, "propulsion.battery.cells")
