@@ -146,3 +146,67 @@ def sweep_cmd(
                           estimator=estimator)
 
     run_command(body)
+
+
+@app.command("robustness")
+def robustness_cmd(
+    mission: Annotated[str, typer.Argument(help="Built-in mission or mission TOML file.")],
+    airframe: AirframeOpt = "tricopter",
+    controller: Annotated[list[str] | None, typer.Option(
+        help="pid or lqr; repeatable (default: both).")] = None,
+    mass_scale: Annotated[list[float] | None, typer.Option(
+        help="Mass scale factor (must include 1); repeatable (default 0.7 … 1.3 by 0.1).")
+    ] = None,
+    inertia_scale: Annotated[list[float] | None, typer.Option(
+        help="Inertia scale factor (must include 1); repeatable (default 0.5, 0.75, 1, "
+             "1.5, 2).")] = None,
+    wind: WindOpt = None,
+    seed: Annotated[int, typer.Option(help="Turbulence master seed.")] = 0,
+    out: StudyOutOpt = None,
+    chunk: ChunkOpt = 25,
+    scheduler: SchedulerOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """The mass and inertia range over which each controller keeps the mission's
+    requirements on the nominal gains (a grid of scale factors, docs/robustness.md)."""
+
+    def body() -> int:
+        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn
+
+        from copterlab.errors import EXIT_OK
+        from copterlab.tasks.studies import robustness
+
+        with progress_bar(TextColumn("samples"), BarColumn(), MofNCompleteColumn(),
+                          enabled=not as_json) as bar:
+            s = robustness(mission=mission, airframe=airframe, controllers=controller,
+                           mass_scales=mass_scale, inertia_scales=inertia_scale, wind=wind,
+                           seed=seed, out=out, chunk=chunk, scheduler=scheduler,
+                           progress=bar)
+        if as_json:
+            emit_json(s)
+            return EXIT_OK
+        from rich.table import Table
+
+        def rng(d: dict) -> str:
+            if not d["kept"]:
+                return "fails at nominal"
+            lo = f"{d['low']:g}" + (f" (fails {d['fails_below']:g})" if d["fails_below"]
+                                    is not None else " (grid end)")
+            hi = f"{d['high']:g}" + (f" (fails {d['fails_above']:g})" if d["fails_above"]
+                                     is not None else " (grid end)")
+            return f"{lo} … {hi}"
+
+        t = Table(title=f"robustness of {mission} on {airframe}: scale factors kept on the "
+                        "nominal gains")
+        for col in ("controller", "mass (inertia 1)", "inertia (mass 1)", "box passes",
+                    "grid success"):
+            t.add_column(col)
+        for c, r in s["controllers"].items():
+            t.add_row(c, rng(r["mass"]), rng(r["inertia"]),
+                      {True: "yes", False: "no", None: "–"}[r["box_passes"]],
+                      f"{100 * r['success_rate']:.0f} %")
+        console().print(t)
+        console().print(f"summary: {s['summary']}")
+        return EXIT_OK
+
+    run_command(body)

@@ -87,3 +87,36 @@ def sweep(*, mission: str, airframe: str = "tricopter", grid: list[str] | None =
                   seed=seed, grid=g, retune=retune, sensors=sensors, estimator=estimator)
     return study, run_study_folder(study=study, kind="sweep", out=out, chunk=chunk,
                                    resume=resume, scheduler=scheduler, progress=progress)
+
+
+def robustness(*, mission: str, airframe: str = "tricopter",
+               controllers: list[str] | None = None, mass_scales: list[float] | None = None,
+               inertia_scales: list[float] | None = None, wind: str | None = None,
+               seed: int = 0, out: Path | None = None, chunk: int = 25,
+               scheduler: str | None = None,
+               progress: Callable[[int, int], None] | None = None) -> dict:
+    """The robustness study (:mod:`copterlab.sim.studies.robustness`): for each controller
+    the mass and inertia range over which the mission's requirements hold on the nominal
+    gains; every input checked before any flight; the summary is written to
+    ``out/summary.json`` (default runs/robustness-<mission>-<airframe>-<timestamp>)."""
+    import time as _time
+
+    from copterlab.control.registry import check_controller
+    from copterlab.io import check_writable_parent, write_summary
+    from copterlab.sim.studies.robustness import check_scales, run_robustness
+
+    ctrls = tuple(controllers or ["pid", "lqr"])
+    for c in ctrls:
+        check_controller(c)
+    ms = check_scales(mass_scales or [0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3], "--mass-scale")
+    js = check_scales(inertia_scales or [0.5, 0.75, 1.0, 1.5, 2.0], "--inertia-scale")
+    out_dir = out if out is not None else Path("runs") / (
+        f"robustness-{Path(mission).stem}-{Path(airframe).stem}-"
+        f"{_time.strftime('%Y%m%d-%H%M%S')}")
+    check_writable_parent(out_dir, kind="folder")
+    s = run_robustness(mission=mission, airframe=airframe, controllers=ctrls,
+                       mass_scales=ms, inertia_scales=js, wind=wind, seed=seed,
+                       out_dir=out_dir, chunk=chunk, scheduler=scheduler, progress=progress)
+    write_summary(out_dir, s)
+    s["summary"] = str(out_dir / "summary.json")
+    return s
