@@ -69,11 +69,12 @@ LS_SIZE = LS_HTE + HS_SIZE
 
 
 @kernel
-def _throttle(C: np.ndarray, b: float, speed: float) -> float:
-    """The steady-state motor inverse at the trim's bus voltage: the throttle that holds
-    ``speed`` (rad/s) against the drag torque ``b·Ω²`` (the cascade's)."""
+def _motor_voltage(C: np.ndarray, b: float, speed: float) -> float:
+    """The steady-state motor inverse: the motor voltage that holds ``speed`` (rad/s)
+    against the drag torque ``b·Ω²`` (the cascade's); the throttle is it over the bus
+    voltage."""
     i_m = b * speed * speed / C[L_KT] + C[L_I0]
-    return (i_m * C[L_RM] + C[L_KT] * speed) / C[L_V_TRIM]
+    return i_m * C[L_RM] + C[L_KT] * speed
 
 
 @kernel
@@ -96,8 +97,9 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
     o_lim = o_k + nu * nz
     o_b = o_lim + 2 * ns
     # hover-thrust estimation (PX4's MPC_USE_HTE): the trim follows the estimated hover
-    # thrust T_h, rotor speeds by √(T_h/W₀) (thrust ∝ Ω²), throttles through the motor
-    # inverse at the trim's bus voltage; off (or T_h = W₀) it is the designed trim
+    # thrust T_h, rotor speeds by √(T_h/W₀) (thrust ∝ Ω²), throttles by the ratio of the
+    # motor voltages the motor inverse needs for them; off (or T_h = W₀) it is the
+    # designed trim
     hte = C[L_HTE + HP_ON] != 0.0
     sr = 1.0
     if hte:
@@ -165,13 +167,13 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
     flags = 0
     for a in range(nu):
         v = C[o_u0 + a]
-        if hte and a < nr:
+        if hte and a < nr and sr != 1.0:
             w_t = C[o_rt + a]
-            w_h = w_t * sr
-            if C[L_THROTTLE] > 0.0:
-                v += (_throttle(C, C[o_b + a], w_h) - _throttle(C, C[o_b + a], w_t))
+            if C[L_THROTTLE] > 0.0:  # the voltage ratio: the bus voltage cancels
+                v *= (_motor_voltage(C, C[o_b + a], w_t * sr)
+                      / _motor_voltage(C, C[o_b + a], w_t))
             else:
-                v += w_h - w_t
+                v += w_t * (sr - 1.0)
         kr = o_k + a * nz
         v -= C[kr] * z0
         v -= C[kr + 1] * z1
