@@ -38,9 +38,7 @@ from copterlab.allocation import allocate_scalar, thrust_to_speed
 from copterlab.control.hte import (
     HP_ON,
     HP_SIZE,
-    HS_INIT,
     HS_SIZE,
-    HS_Z0,
     hte_set_thrust,
     hte_update,
 )
@@ -355,8 +353,10 @@ def cascade_dynamic_mask() -> np.ndarray:
     mask = np.ones(CS_SIZE, dtype=bool)
     for k in range(6):
         mask[CS_PID + k * PS_SIZE + PS_INIT] = False
-    mask[CS_HTE + HS_INIT] = False
-    mask[CS_HTE + HS_Z0] = False
+    # the hover-thrust estimator: held wherever the analyses linearize (hover at the
+    # start altitude, below its air height), so its block is a constant there (a state
+    # of eigenvalue 1 that moves nothing)
+    mask[CS_HTE : CS_HTE + HS_SIZE] = False
     mask[CS_FLAGS] = False
     mask[CS_BREAK_OUT] = False
     return mask

@@ -220,6 +220,15 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
     return flags
 
 
+def lqr_dynamic_mask() -> np.ndarray:
+    """Controller-state slots that are dynamic states: the integrators, not the
+    hover-thrust estimator's block (held where the analyses linearize, as the cascade's:
+    :func:`copterlab.control.cascade.cascade_dynamic_mask`)."""
+    mask = np.ones(LS_SIZE, dtype=bool)
+    mask[LS_HTE : LS_HTE + HS_SIZE] = False
+    return mask
+
+
 @dataclass(frozen=True)
 class LQRWeights:
     """Bryson's rule: Q_ii = 1/(max deviation)², R_jj = 1/(max input deviation)².

@@ -85,12 +85,19 @@ def _pid_mask() -> np.ndarray:
     return cascade_dynamic_mask()
 
 
+def _lqr_mask() -> np.ndarray:
+    from copterlab.control.lqr import lqr_dynamic_mask
+
+    return lqr_dynamic_mask()
+
+
 CONTROLLERS: dict[str, ControllerKind] = {
     "pid": ControllerKind("pid", "cascaded PID: position → velocity → attitude → rate",
                           _build_pid, _pid_size, "control/gains/<airframe>.toml or default.toml",
                           _pid_mask),
     "lqr": ControllerKind("lqr", "LQR with integral action on the hover linearization",
-                          _build_lqr, _lqr_size, "control/gains/<airframe>.toml (rate, delay)"),
+                          _build_lqr, _lqr_size, "control/gains/<airframe>.toml (rate, delay)",
+                          _lqr_mask),
 }
 
 
