@@ -95,6 +95,8 @@ OUTPUT_COMMANDS = [
     (["endurance", "tricopter", "--out", "{}"], "--out"),
     (["montecarlo", "hover", "--n", "2", "--vary", "mass_kg=±1%", "--out", "{}"], "--out"),
     (["sweep", "hover", "--grid", "mass_kg=1:2:2", "--out", "{}"], "--out"),
+    (["robustness", "hover", "--mass-scale", "1", "--inertia-scale", "1", "--out", "{}"],
+     "--out"),
     (["paper", "all", "--out", "{}"], "--out"),
     (["sitl", "--out", "{}"], "--out"),
     (["sitl", "--params", "{}.parm"], "--params"),
