@@ -318,8 +318,9 @@ def export_ardupilot(airframe: Airframe, gains: CascadeGains, hp: HoverPoint) ->
     put("MOT_SPIN_MIN", st.spin_min, "ArduPilot default")
     put("MOT_SPIN_MAX", st.spin_max, "ArduPilot default")
     put("MOT_THST_HOVER", lin.hover_throttle, "hover trim through the thrust curve")
-    put("MOT_HOVER_LEARN", 1 if gains.hover_thrust.enabled else 0,
-        "hover_thrust.enabled (control/hte.py: learnt in flight, not saved)")
+    # off in the export whatever copterlab's own estimator (hover_thrust.enabled) does: the
+    # SITL comparisons (docs/sitl.md) start ArduPilot from the trim's MOT_THST_HOVER
+    put("MOT_HOVER_LEARN", 0, "ArduPilot's learning off: it starts from MOT_THST_HOVER")
     if prop is not None:
         cells = prop.battery.cells
         put("MOT_BAT_VOLT_MAX", st.volt_max, f"4.2 V × {cells} cells")

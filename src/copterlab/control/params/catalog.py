@@ -228,7 +228,8 @@ def _ardupilot() -> dict[str, ParamSpec]:
     _add(t, "MOT_BAT_VOLT_MAX", "V", 6.0, 53.0, 0.0, mo, zero_disables=True)
     _add(t, "MOT_BAT_VOLT_MIN", "V", 6.0, 42.0, 0.0, mo, zero_disables=True)
     _add(t, "MOT_HOVER_LEARN", "", 0, 2, 2, mo, integer=True, role="info",
-         why="hover-throttle learning: copterlab's hover_thrust.enabled (control/hte.py)")
+         why="hover-throttle learning: exported off (the trim's MOT_THST_HOVER); copterlab's "
+             "own estimator is hover_thrust.enabled (control/hte.py)")
     _add(t, "MOT_PWM_MIN", "PWM", 0.0, 2000.0, 0.0, mo, role="info",
          why="the ESC's 0..1 throttle is taken as MOT_PWM_MIN..MOT_PWM_MAX")
     _add(t, "MOT_PWM_MAX", "PWM", 0.0, 2000.0, 0.0, mo, role="info",
