@@ -41,6 +41,8 @@ REFERENCE = ("ref_pos_n_m", "ref_pos_e_m", "ref_pos_d_m", "ref_vel_n_m_s", "ref_
              "ref_yaw_rad", "ref_yaw_rate_rad_s", "ref_roll_rad", "ref_pitch_rad")
 SATURATION_FLAGS = "saturation_flags"
 GEAR_PENETRATION = "gear_penetration_m"
+# the closed loop's: the total wind the vehicle flew in (constant, gust and turbulence)
+WIND_NED = ("wind_n_m_s", "wind_e_m_s", "wind_d_m_s")
 # the estimator's (runs with sensors, docs/sensors.md): the estimate the controller flew
 # on, the 1σ of the error states, the innovations and the test ratios (NIS over the gate)
 EST_POS_NED = tuple("est_" + c for c in POS_NED)
@@ -115,7 +117,11 @@ SCHEMA: tuple[ColumnSpec, ...] = (
                "8 yaw"),
     ColumnSpec(GEAR_PENETRATION, "m", "deepest landing-gear point below the ground"),
     ColumnSpec(VORTEX_RING, "1", "vortex-ring model's weight at the rotor's inflow, 0..1 "
-               "(bem aero; > 0 inside the ring-state region, docs/dynamics.md)"),
+               "(bem aero; > 0 inside the ring-state region, docs/dynamics.md), in the "
+               "logged wind"),
+    *(ColumnSpec(n, "m/s", f"total wind (constant, gust and turbulence) {m}, over the "
+                 "physics step that ended at the row (closed loop)")
+      for n, m in zip(WIND_NED, ("north", "east", "down"), strict=True)),
     *(ColumnSpec(n, u, f"estimate the controller flew on: {m}") for n, u, m in zip(
         EST_POS_NED + EST_VEL_NED + EST_EULER + EST_RATES_B,
         ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3,

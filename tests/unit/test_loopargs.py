@@ -74,7 +74,7 @@ def test_the_compiled_builder_refuses_a_wrong_field():
         z = np.zeros(1)
         z2 = np.zeros((1, 1))
         i = np.zeros(1, dtype=np.int64)
-        return loop_args(z, i, z, x, z, z, z, z, z, z, z2, z2, z2, z2, i, z).P.shape[0]
+        return loop_args(z, i, z, x, z, z, z, z, z, z, z2, z2, z2, z2, i, z, z2).P.shape[0]
 
     assert f(np.zeros(3)) == 3
     with pytest.raises(TypingError, match="LoopArgs.P"):

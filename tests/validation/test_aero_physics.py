@@ -672,3 +672,61 @@ def test_translational_lift_at_2_m_s_is_the_issues_band(tri):
     om = hover_trim(tri).rotor_speeds_rad_s[0]
     T0 = loads(tri, P, om, (0, 0, 0))[0]
     assert 0.010 <= loads(tri, P, om, (2.0, 0.0, 0.0))[0] / T0 - 1 <= 0.013
+
+
+def _hover_flight(tri, wind_text):
+    """5 s of the tricopter holding 20 m up (well out of ground effect) on
+    the PID, closed loop, in the wind ``wind_text`` (None: calm)."""
+    from copterlab.control.cascade import REF_POS, REF_SIZE
+    from copterlab.missions import parse_wind_spec
+    from copterlab.missions.reference import hold_reference
+    from copterlab.sim.loop.closed_loop import simulate_closed_loop
+
+    t = hover_trim(tri, altitude_m=20.0)
+    ref = np.zeros(REF_SIZE)
+    ref[REF_POS + 2] = -20.0
+    return simulate_closed_loop(tri, hold_reference(ref), 5.0, x0=t.state(altitude_m=20.0),
+                                u0=t.inputs, log_every=10,
+                                wind=None if wind_text is None else parse_wind_spec(wind_text))
+
+
+def test_vortex_ring_flag_is_taken_in_the_recorded_wind(tri):
+    """rotor{n}_vrs is the ring weight in the air the rotors flew in: a hover through a
+    5 m/s updraft gust (air rising past a vehicle holding its height: it descends through
+    the air at up to 5 m/s ≈ 0.6 v_h, inside the ring region) is flagged, where the
+    steady wind (here none) alone flags nothing; each row's flag is
+    ``vortex_ring_weights`` at that logged state with that row's logged wind packed, and
+    0 wherever the row's axial air speed is outside the documented region
+    x = V_c/v_h ∈ (−2, −0.25). In calm air the wind columns are 0 and the flag is the
+    steady-wind one."""
+    from copterlab import logschema as ls
+    from copterlab.dynamics import P_WIND, vortex_ring_weights
+    from copterlab.sim.loop.core import vortex_ring_columns
+
+    P = pack_params(tri)
+    res = _hover_flight(tri, "gust:0,0,-5@1+3")
+    cols = res.columns()
+    wind = np.column_stack([cols[n] for n in ls.WIND_NED])
+    assert np.min(wind[:, 2]) == pytest.approx(-5.0, abs=0.05)  # the gust's peak, logged
+    assert np.all(wind[:, :2] == 0.0)
+    vrs = np.column_stack([cols[ls.name(ls.VORTEX_RING, n=i + 1)] for i in range(3)])
+    steady = vortex_ring_columns(tri, res.states, P)
+    assert max(np.max(v) for v in steady.values()) == 0.0  # no wind: never in the ring
+    assert np.max(vrs) > 0.9  # the gust: near the curve itself (λ = 1 from x = −0.6)
+    flagged = res.time_s[np.any(vrs > 0.0, axis=1)]
+    assert 1.0 < flagged.min() and flagged.max() < 4.0  # only while the gust blows
+    for k in range(res.states.shape[0]):
+        Pk = P.copy()
+        Pk[P_WIND : P_WIND + 3] = wind[k]
+        assert np.array_equal(vortex_ring_weights(res.states[k : k + 1], Pk)[0], vrs[k])
+        ra = rotor_air_states(res.states[k], Pk)
+        for i in range(3):
+            x = ra[i, RA_CLIMB] / ra[i, RA_HOVER_INDUCED]
+            if not -2.0 < x < -0.25:
+                assert vrs[k, i] == 0.0
+    calm = _hover_flight(tri, None)
+    c = calm.columns()
+    for n in ls.WIND_NED:
+        assert np.all(c[n] == 0.0)
+    for name, v in vortex_ring_columns(tri, calm.states, P).items():
+        assert np.array_equal(c[name], v)

@@ -82,8 +82,9 @@ def _fly_kernel(A, active, n_steps, SP=None, EP=None, XEL=None, YL=None, ctrl=No
     k, work, X, U, REF, FL, T = A.k, A.work, A.X, A.U, A.REF, A.FLAGS, A.T
     for i in prange(B.shape[0]):
         if active[i]:
+            # REF again as the wind log: zero rows, never written, the type WIND needs
             Ai = loop_args(B[i], L, Q, P[i], Pw[i], C[i], Rp, E, W[i], G, work[i], X, U, REF,
-                           FL, T)
+                           FL, T, REF)
             if SP is None:
                 run_steps(Ai, k[i], n_steps, 1, ctrl=ctrl, gusts=gusts,
                           metrics=metrics)

@@ -21,17 +21,22 @@ from copterlab import logschema as ls
 from copterlab.airframe.model import IDX_POS, IDX_QUAT, IDX_VEL, Airframe
 from copterlab.control.cascade import REF_NAMES
 from copterlab.control.registry import build_controller
-from copterlab.dynamics import gear_penetration, pack_params, state_of_charge
+from copterlab.dynamics import P_WIND, gear_penetration, pack_params, state_of_charge
 from copterlab.errors import InputError
 from copterlab.integrate import DEFAULT_DT, STATUS_NONFINITE
 from copterlab.jit import watch_compiles
-from copterlab.missions.wind import pack_wind
+from copterlab.missions.wind import W_CONST, pack_wind
 from copterlab.sim.loop.closed_loop import (
     closed_loop_run,
     loop_setup,
     new_bundle,
 )
-from copterlab.sim.loop.core import SimResult, electrical_columns, vortex_ring_columns
+from copterlab.sim.loop.core import (
+    SimResult,
+    electrical_columns,
+    vortex_ring_columns,
+    wind_columns,
+)
 from copterlab.sim.loop.layout import (
     CRASH_SPEED_M_S,
     FLIP_TILT_RAD,
@@ -347,6 +352,8 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
         Ra = np.concatenate([o.ref for o in logs]) if logs else np.zeros((1, len(REF_NAMES)))
         Fa = np.concatenate([o.flags for o in logs]) if logs else np.zeros(1, dtype=np.int64)
         t = np.concatenate([o.time_s for o in logs]) if logs else np.zeros(1)
+        Wa = np.concatenate([o.wind for o in logs]) if logs else \
+            setup.W[None, W_CONST : W_CONST + 3] + setup.P[None, P_WIND : P_WIND + 3]
         reqs, passed, status, ev, pen, _ = mission_outcome(
             run, time_s=t, states=Xa, ref=Ra, events=bundle.part("events"), status=status)
         P = setup.P
@@ -355,7 +362,8 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
             extra[name] = Ra[:, i]
         extra[ls.SATURATION_FLAGS] = Fa.astype(float)
         extra[ls.GEAR_PENETRATION] = pen
-        extra.update(vortex_ring_columns(airframe, Xa, P))
+        extra.update(vortex_ring_columns(airframe, Xa, P, Wa))
+        extra.update(wind_columns(Wa))
         if sensing is not None:
             from copterlab.sim.loop.sensing import estimate_columns
 
@@ -400,4 +408,5 @@ def _drop_first(out):
     """A chunk's output without its first row (the previous chunk's last)."""
     return type(out)(out.states[1:], out.inputs[1:], out.ref[1:], out.flags[1:],
                      out.time_s[1:], out.n_logged - 1, out.status, out.bundle,
-                     None if out.estimate is None else out.estimate[1:], out.samples)
+                     None if out.estimate is None else out.estimate[1:], out.samples,
+                     out.wind[1:])

@@ -131,7 +131,9 @@ def _fly_vehicle(i, A, n_steps, log_every, fix_inertia, SP, EP, ctrl, gusts, met
         X = np.empty((0, nx))
         T = np.empty(0)
     REF = A.REF_log[i] if A.REF_log.shape[0] > 0 else no_ref
-    Ai = loop_args(B, L, Qi, Pi, Pw, Ci, Rpi, Ei, Wi, A.G, work, X, no_u, REF, no_flags, T)
+    no_wind = np.empty((0, 3))
+    Ai = loop_args(B, L, Qi, Pi, Pw, Ci, Rpi, Ei, Wi, A.G, work, X, no_u, REF, no_flags, T,
+                   no_wind)
     if SP is not None:
         SPi = _col(SP, i)
         EPi = _col(EP, i)

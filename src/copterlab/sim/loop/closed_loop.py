@@ -30,6 +30,7 @@ from copterlab.sim.loop.core import (
     check_run_args,
     electrical_columns,
     vortex_ring_columns,
+    wind_columns,
 )
 from copterlab.sim.loop.layout import (
     E_CELLS,
@@ -153,6 +154,7 @@ class LoopOutput:
     bundle: Bundle
     estimate: np.ndarray | None = None  # (n_rows, 13 + EO_SIZE) with sensors: xe | eo
     samples: np.ndarray | None = None  # (n_steps, y size): measurements, log_sensors only
+    wind: np.ndarray | None = None  # (n_rows, 3): the total wind NED over the step (run_steps)
 
     @property
     def x_end(self) -> np.ndarray:
@@ -165,7 +167,7 @@ class LoopOutput:
         return LoopOutput(self.states[:n], self.inputs[:n], self.ref[:n], self.flags[:n],
                           self.time_s[:n], n, self.status, self.bundle,
                           None if self.estimate is None else self.estimate[:n],
-                          self.samples)
+                          self.samples, None if self.wind is None else self.wind[:n])
 
 
 def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every, SP=None, EP=None,
@@ -184,17 +186,18 @@ def _run_chunk(B, L, Q, P, C, Rp, E, W, G, k0, n_steps, log_every, SP=None, EP=N
     U = np.empty((n_log, nu))
     REF = np.zeros((n_log, REF_SIZE))
     FLAGS = np.zeros(n_log, dtype=np.int64)
+    WIND = np.zeros((n_log, 3))
     Pw = P.copy()  # the wind is written into the packed parameters each step
     work = np.empty((5, nx))
     opts = loop_options((C[0],), W, Q)
-    A = loop_args(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T)
+    A = loop_args(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T, WIND)
     if SP is None:
         j = run_steps(A, k0, n_steps, log_every, **opts)
-        return X, U, REF, FLAGS, T, j, None, None
+        return X, U, REF, FLAGS, T, WIND, j, None, None
     XEL = np.zeros((n_log, XE_SIZE + EO_SIZE))
     YL = np.zeros((n_steps if log_samples else 0, Y_BASE_SIZE + int(SP[SP_NR])))
     j = run_steps(A, k0, n_steps, log_every, SP, EP, XEL, YL, **opts)
-    return X, U, REF, FLAGS, T, j, XEL, YL
+    return X, U, REF, FLAGS, T, WIND, j, XEL, YL
 
 
 def closed_loop_run(setup: LoopSetup, bundle: Bundle, k0: int, n_steps: int,
@@ -206,12 +209,12 @@ def closed_loop_run(setup: LoopSetup, bundle: Bundle, k0: int, n_steps: int,
     or a tripped guard (``status``). With sensors (``setup.SP``) the output's
     ``estimate`` holds the estimate and the estimator's outputs a logged row, and
     ``log_samples`` keeps every step's measurements (``samples``)."""
-    X, U, REF, FL, T, j, XEL, YL = _run_chunk(
+    X, U, REF, FL, T, WIND, j, XEL, YL = _run_chunk(
         bundle.data, setup.L, setup.Q, setup.P, setup.C, setup.Rp, setup.E, setup.W, setup.G,
         int(k0), int(n_steps), int(log_every), setup.SP, setup.EP, bool(log_samples))
     status = int(bundle.data[setup.L[L_SM] + SM_STATUS])
     return LoopOutput(X, U, REF, FL, T, int(j), status, bundle, XEL,
-                      YL if log_samples else None)
+                      YL if log_samples else None, WIND)
 
 
 def bundle_events(bundle: Bundle) -> np.ndarray:
@@ -318,7 +321,8 @@ def simulate_closed_loop(
     for k, name in enumerate(REF_NAMES):
         extra[name] = out.ref[:, k]
     extra[ls.SATURATION_FLAGS] = out.flags.astype(float)
-    extra.update(vortex_ring_columns(airframe, out.states, P))
+    extra.update(vortex_ring_columns(airframe, out.states, P, out.wind))
+    extra.update(wind_columns(out.wind))
     if out.estimate is not None:
         from copterlab.sim.loop.sensing import estimate_columns
 

@@ -208,19 +208,39 @@ def simulate_open_loop(
     )
 
 
-def vortex_ring_columns(airframe: Airframe, X: np.ndarray, P: np.ndarray
-                        ) -> dict[str, np.ndarray]:
+def vortex_ring_columns(airframe: Airframe, X: np.ndarray, P: np.ndarray,
+                        wind: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """rotor{n}_vrs log columns: each rotor's vortex-ring model weight at the logged
-    states (``bem`` aero only; empty otherwise), with the wind packed in ``P`` (the
-    steady wind: a run's gusts and turbulence are not in the log, so not in this flag)."""
+    states (``bem`` aero only; empty otherwise). ``wind`` ((rows, 3), the closed loop's
+    logged total wind NED, :func:`wind_columns`) is the air each row's rotors flew in,
+    gusts and turbulence included; None: the steady wind packed in ``P`` (an open-loop
+    run's only wind).
+
+    The wind enters the rotors' air velocity only as ``v − wind``
+    (:func:`copterlab.dynamics.rotor_air_states`), so the rows are evaluated at their
+    velocity less their wind with ``P``'s wind zero: what
+    ``vortex_ring_weights(X[k], P with the wind of row k)`` gives, in one call."""
     from copterlab.aero import A_MODEL, MODEL_BEM
-    from copterlab.dynamics import aero_base, vortex_ring_weights
+    from copterlab.dynamics import P_WIND, aero_base, vortex_ring_weights
 
     if int(P[aero_base(P) + A_MODEL]) != MODEL_BEM:
         return {}
-    lam = vortex_ring_weights(np.ascontiguousarray(X, dtype=np.float64),
-                              np.ascontiguousarray(P, dtype=np.float64))
+    X = np.array(X, dtype=np.float64, order="C")
+    P = np.array(P, dtype=np.float64, order="C")
+    if wind is not None:
+        X[:, IDX_VEL : IDX_VEL + 3] -= wind
+        P[P_WIND : P_WIND + 3] = 0.0
+    lam = vortex_ring_weights(X, P)
     return {ls.name(ls.VORTEX_RING, n=i + 1): lam[:, i] for i in range(airframe.n_rotors)}
+
+
+def wind_columns(wind: np.ndarray | None) -> dict[str, np.ndarray]:
+    """wind_n_m_s, wind_e_m_s, wind_d_m_s log columns: the closed loop's logged total
+    wind NED (constant, gust and turbulence; the steady wind packed in the parameters
+    included) over the step that ended at each row; empty for None."""
+    if wind is None:
+        return {}
+    return {name: np.ascontiguousarray(wind[:, c]) for c, name in enumerate(ls.WIND_NED)}
 
 
 def electrical_columns(airframe: Airframe, X: np.ndarray, U: np.ndarray,

@@ -55,9 +55,9 @@ F, I = np.float64, np.int64
 LOOP_FIELDS = {
     "B": (F, 1), "L": (I, 1), "Q": (F, 1), "P": (F, 1), "Pw": (F, 1), "C": (F, 1),
     "Rp": (F, 1), "E": (F, 1), "W": (F, 1), "G": (F, 1), "work": (F, 2), "X": (F, 2),
-    "U": (F, 2), "REF": (F, 2), "FLAGS": (I, 1), "T": (F, 1),
+    "U": (F, 2), "REF": (F, 2), "FLAGS": (I, 1), "T": (F, 1), "WIND": (F, 2),
 }
-LOOP_WRITTEN = frozenset({"B", "Pw", "work", "X", "U", "REF", "FLAGS", "T"})
+LOOP_WRITTEN = frozenset({"B", "Pw", "work", "X", "U", "REF", "FLAGS", "T", "WIND"})
 
 BATCH_FIELDS = {
     "L": (I, 1), "Q": (F, 2), "x0": (F, 2), "u0": (F, 2), "cs0": (F, 1), "P": (F, 2),
@@ -115,11 +115,12 @@ def build(cls, **arrays) -> tuple:
     return cls(**{k: _field(cls, k, arrays[k]) for k in fields})
 
 
-def loop_args(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T):
+def loop_args(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T, WIND):
     """One vehicle's :class:`LoopArgs`, from Python (:func:`build`) or compiled code (the
-    same fields, checked when the caller is typed)."""
+    same fields, checked when the caller is typed). ``WIND`` ((rows, 3)) logs the total
+    wind NED beside ``T`` where it has rows."""
     return build(LoopArgs, B=B, L=L, Q=Q, P=P, Pw=Pw, C=C, Rp=Rp, E=E, W=W, G=G, work=work,
-                 X=X, U=U, REF=REF, FLAGS=FLAGS, T=T)
+                 X=X, U=U, REF=REF, FLAGS=FLAGS, T=T, WIND=WIND)
 
 
 def _nb_dtype(dtype):
@@ -127,8 +128,9 @@ def _nb_dtype(dtype):
 
 
 @overload(loop_args, jit_options={"cache": True})
-def _loop_args_compiled(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T):
-    got = dict(zip(LOOP_FIELDS, (B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T),
+def _loop_args_compiled(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T, WIND):
+    got = dict(zip(LOOP_FIELDS,
+                   (B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T, WIND),
                    strict=True))
     for name, ty in got.items():
         dtype, ndim = LOOP_FIELDS[name]
@@ -136,8 +138,8 @@ def _loop_args_compiled(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, 
         if ty != want:
             raise errors.TypingError(f"LoopArgs.{name}: must be {want}, got {ty}")
 
-    def impl(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T):
-        return LoopArgs(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T)
+    def impl(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T, WIND):
+        return LoopArgs(B, L, Q, P, Pw, C, Rp, E, W, G, work, X, U, REF, FLAGS, T, WIND)
 
     return impl
 

@@ -614,6 +614,15 @@ def log_stage(j: int, x: np.ndarray, u: np.ndarray, ref: np.ndarray, flags: int,
         FLAGS[j] = flags
 
 
+@kernel
+def log_wind(j: int, P: np.ndarray, wind: np.ndarray, WIND: np.ndarray) -> None:
+    """Write log row ``j`` of the wind log ``WIND`` where it has rows: the total wind NED
+    (``P``'s packed wind plus ``wind``, the wind model's part)."""
+    if WIND.shape[0] > 0:
+        for c in range(3):
+            WIND[j, c] = P[P_WIND + c] + wind[c]
+
+
 # --- the step loop -------------------------------------------------------------------------
 @kernel(python=True)
 def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=None,
@@ -627,8 +636,11 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
 
     ``A.Pw`` is a copy of ``A.P`` the wind is written into, ``A.work`` ((5, n_x)) scratch.
     ``A.T`` has one row per logged sample (zero rows: nothing is logged); ``A.X``/``A.U``/
-    ``A.REF``/``A.FLAGS`` are written where they have rows; the first row is the state at
-    step ``k0``.
+    ``A.REF``/``A.FLAGS``/``A.WIND`` are written where they have rows; the first row is the
+    state at step ``k0``. ``A.WIND`` is the total wind NED the plant flew the step that
+    ended at the sample in (the wind its rotors and drag saw); the first row of a fresh
+    run (``k0`` 0, no step flown yet) has the constant wind, a later call's first row
+    the last step's wind, which the bundle keeps.
 
     With a sensor suite ``SP`` (:func:`copterlab.sensors.pack_sensors`) and an estimator
     ``EP`` (:func:`copterlab.estimation.pack_estimator`; the bundle set up by
@@ -648,7 +660,7 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
     whose type is None (:mod:`copterlab.sim.loop.loopargs`).
     """
     B, L, Q, P, Pw, C, Rp, E, W, G = A.B, A.L, A.Q, A.P, A.Pw, A.C, A.Rp, A.E, A.W, A.G
-    work, X, U, REF, FLAGS, T = A.work, A.X, A.U, A.REF, A.FLAGS, A.T
+    work, X, U, REF, FLAGS, T, WIND = A.work, A.X, A.U, A.REF, A.FLAGS, A.T, A.WIND
     nx = L[L_SIZE_OFFSET + L_X]
     nu = L[L_SIZE_OFFSET + L_U]
     x = B[L[L_X] : L[L_X] + nx]
@@ -676,6 +688,8 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
     reference_at(k0 * dt, Rp, ref)
     if n_log > 0:
         log_stage(0, x, u, ref, flags, k0 * dt, X, U, REF, FLAGS, T)
+        log_wind(0, P, W[W_CONST : W_CONST + 3] if k0 == 0 else ws[WS_LAST : WS_LAST + 3],
+                 WIND)
         if EP is not None:
             log_sensing(0, SP, ys, xe, nx, XEL)
     if SP is not None:
@@ -749,6 +763,7 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
                           or ((stop or last) and j < n_log)):
             jj = j if j < n_log else n_log - 1
             log_stage(jj, x, u, ref, flags, t_end, X, U, REF, FLAGS, T)
+            log_wind(jj, P, ws[WS_LAST : WS_LAST + 3], WIND)
             if EP is not None:
                 log_sensing(jj, SP, ys, xe, nx, XEL)
             j = jj + 1
