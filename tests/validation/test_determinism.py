@@ -218,7 +218,8 @@ def test_simulate_closed_loop_equals_chunked_closed_loop_run(wind, sizes):
     ref_one = np.column_stack([one.extra_columns[n] for n in REF_NAMES])
     same_ref = np.concatenate(REFs).tobytes() == ref_one.tobytes()
     assert same_ref == aligned, REF_LOG_NOTE
-    assert bundle.part("events").tobytes() == np.zeros(8).tobytes()
+    ev = bundle.part("events")
+    assert ev.size > 0 and not ev.any()  # no event fired (no battery latch, no touchdown)
     # and the flight moved: the segments and the gust were really flown
     assert np.ptp(one.states[:, 0]) > 1.0
     assert np.ptp(ref_one[:, REF_NAMES.index("ref_yaw_rad")]) > 0.6

@@ -40,10 +40,10 @@ def _slow(c: matrix.Cell):
 
 def test_the_factors_are_the_cli_s() -> None:
     assert set(ALL["mission"]) == {"hover", "path", "circle", "endurance"}
-    assert ALL["board"] == ("ideal", "kk", "kk2", "pixhawk", "pixhawk-lidar")
+    assert ALL["board"] == ("ideal", "kk", "kk2", "pixhawk", "pixhawk-lidar", "pixhawk-rtk")
     assert set(ALL["controller"]) == {"pid", "lqr"}
     assert len(ALL["airframe"]) >= 6 and "tricopter-yang2014" in ALL["airframe"]
-    assert len(matrix.cells()) == 4 * len(ALL["airframe"]) * 5 * 2 * 2
+    assert len(matrix.cells()) == 4 * len(ALL["airframe"]) * 6 * 2 * 2
 
 
 def test_the_refusals_are_the_documented_ones() -> None:

@@ -247,7 +247,7 @@ def _mission_result(auto, vehicle, fw, session, died) -> tuple[dict, list]:
                    bin_path.relative_to(fw.folder))})
     if vehicle.airframe.has_propulsion:  # the energy of the judged span, copterlab's pack
         from copterlab.dynamics import pack_params
-        from copterlab.sim.core import electrical_columns
+        from copterlab.sim.loop.core import electrical_columns
 
         el = electrical_columns(vehicle.airframe, f.states, f.inputs,
                                 pack_params(vehicle.airframe))

@@ -102,6 +102,7 @@ def robustness(*, mission: str, airframe: str = "tricopter",
     import time as _time
 
     from copterlab.control.registry import check_controller
+    from copterlab.errors import InputError
     from copterlab.io import check_writable_parent, write_summary
     from copterlab.sim.studies.robustness import check_scales, run_robustness
 
@@ -114,6 +115,8 @@ def robustness(*, mission: str, airframe: str = "tricopter",
         f"robustness-{Path(mission).stem}-{Path(airframe).stem}-"
         f"{_time.strftime('%Y%m%d-%H%M%S')}")
     check_writable_parent(out_dir, kind="folder")
+    if out_dir.exists():  # a study folder is new: its results are never mixed with others
+        raise InputError(f"--out: {out_dir} already exists (choose a new study folder)")
     s = run_robustness(mission=mission, airframe=airframe, controllers=ctrls,
                        mass_scales=ms, inertia_scales=js, wind=wind, seed=seed,
                        out_dir=out_dir, chunk=chunk, scheduler=scheduler, progress=progress)
