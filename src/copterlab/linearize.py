@@ -720,16 +720,16 @@ def imu_chain(SP: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
     coefficients at the physics rate (numerator b, denominator a, in z⁻¹; a pass-through
     without an IMU or a filter), the mean delay of its sample hold in seconds
     ((f_phys/f_imu − 1)/2 physics steps) and the physics step ``dt`` (s)."""
-    from copterlab.sensors.pack import S_IMU, SP_DT, SP_LPF, SP_LPF_C, SP_ON, SP_RATIO
+    from copterlab.sensors.pack import SN_IMU, SP_DT, SP_LPF, SP_LPF_C, SP_ON, SP_RATIO
 
     dt = float(SP[SP_DT])
-    on = SP[SP_ON + S_IMU] > 0.0
+    on = SP[SP_ON + SN_IMU] > 0.0
     if on and int(SP[SP_LPF]) > 0:
         b0, b1, b2, a1, a2 = (float(v) for v in SP[SP_LPF_C : SP_LPF_C + 5])
         b, a = np.array([b0, b1, b2]), np.array([1.0, a1, a2])
     else:
         b, a = np.array([1.0]), np.array([1.0])
-    ratio = float(SP[SP_RATIO + S_IMU]) if on else 1.0
+    ratio = float(SP[SP_RATIO + SN_IMU]) if on else 1.0
     return b, a, 0.5 * max(ratio - 1.0, 0.0) * dt, dt
 
 

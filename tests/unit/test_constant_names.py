@@ -66,3 +66,48 @@ def test_the_check_finds_a_name_with_two_values(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     got = duplicates([("dup_a", tmp_path / "dup_a.py"), ("dup_b", tmp_path / "dup_b.py")])
     assert got == {"R_POS": {"0": ["dup_a"], "3": ["dup_b"]}}
+
+
+# -- slot prefixes ------------------------------------------------------------------------
+# A packed layout names its slots with a short prefix (``EP_`` the estimator's parameters,
+# ``LQ_`` the LQR's, ``L_`` the loop bundle's parts). A prefix of one or two letters is a
+# layout's own: one module defines names with it, so a name's prefix says where it lives.
+# ``N_`` is the "number of" prefix (``N_ERR``, ``N_SENSORS``), not a layout; the paper
+# modules hold the papers' own symbols (``M_MOTOR``, ``R_MOTOR``).
+COUNT_PREFIX = "N_"
+
+
+def _slot_prefix(name: str) -> str | None:
+    head, sep, _ = name.partition("_")
+    if sep and 1 <= len(head) <= 2 and head.isalpha():
+        return head + "_"
+    return None
+
+
+def shared_prefixes(modules) -> dict[str, list[str]]:
+    """prefix → [modules] for each one- or two-letter slot prefix whose integer constants
+    are defined in more than one module."""
+    owners: dict[str, set[str]] = defaultdict(set)
+    for name, path in modules:
+        if name.startswith("copterlab.papers."):
+            continue
+        for n in _defined_constants(path):
+            prefix = _slot_prefix(n)
+            if prefix is None or prefix == COUNT_PREFIX:
+                continue
+            value = getattr(importlib.import_module(name), n)
+            if isinstance(value, int) and not isinstance(value, bool):
+                owners[prefix].add(name)
+    return {p: sorted(m) for p, m in owners.items() if len(m) > 1}
+
+
+def test_each_slot_prefix_belongs_to_one_module():
+    assert shared_prefixes(_modules()) == {}
+
+
+def test_the_check_finds_a_shared_prefix(tmp_path, monkeypatch):
+    (tmp_path / "pre_a.py").write_text("Q_DT = 0\nN_X = 3\nMAX_ITER = 4\n")
+    (tmp_path / "pre_b.py").write_text("Q_GPS = 1\nN_Y = 2\nMAX_N = 9\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    got = shared_prefixes([("pre_a", tmp_path / "pre_a.py"), ("pre_b", tmp_path / "pre_b.py")])
+    assert got == {"Q_": ["pre_a", "pre_b"]}

@@ -11,7 +11,7 @@ import pytest
 from copterlab.errors import InputError, SensorError
 from copterlab.estimation import pack_estimator
 from copterlab.sensors import list_profiles, load_profile, pack_sensors, profile_from_dict
-from copterlab.sensors.pack import S_GPS, S_IMU, S_MAG, SP_IDEAL, SP_ON, SP_RATIO
+from copterlab.sensors.pack import SN_GPS, SN_IMU, SN_MAG, SP_IDEAL, SP_ON, SP_RATIO
 
 
 def test_shipped_profiles_and_their_sensors():
@@ -91,6 +91,6 @@ def test_rules_of_the_run():
 
 def test_rates_that_do_not_divide_the_physics_rate_are_kept_on_average():
     SP = pack_sensors(load_profile("pixhawk"), dt=1e-3)
-    assert SP[SP_RATIO + S_MAG] == pytest.approx(1000 / 75)  # sampled with < 1 step jitter
-    assert SP[SP_RATIO + S_IMU] == 1.0 and SP[SP_RATIO + S_GPS] == 200.0
+    assert SP[SP_RATIO + SN_MAG] == pytest.approx(1000 / 75)  # sampled with < 1 step jitter
+    assert SP[SP_RATIO + SN_IMU] == 1.0 and SP[SP_RATIO + SN_GPS] == 200.0
     assert np.all(SP[SP_ON : SP_ON + 3] == 1.0)

@@ -20,7 +20,7 @@ from copterlab.airframe import load_airframe
 from copterlab.airframe.model import Aero
 from copterlab.budget import motor_time_constant
 from copterlab.control.config import load_gains, with_rate_gain
-from copterlab.control.lqr import L_V_TRIM, LQRWeights, design_lqr
+from copterlab.control.lqr import LQ_V_TRIM, LQRWeights, design_lqr
 from copterlab.errors import InputError
 from copterlab.linearize import linearize
 from copterlab.missions.reference import hold_reference
@@ -160,7 +160,7 @@ def test_lqr_bus_voltage_compensation(preset):
     """The LQR scales its throttles by V_trim / V_bus (PX4's MC_BAT_SCALE_EN): as the
     LiPo drains in an unstepped 6 s hover the altitude moves less than 0.02 mm from 2 s
     to the end (measured 0.008 mm tricopter, 0.012 mm quad); with the compensation off
-    (L_V_TRIM = 0) the same run sinks more than 0.1 mm (0.68 mm, 0.22 mm): the drift the
+    (LQ_V_TRIM = 0) the same run sinks more than 0.1 mm (0.68 mm, 0.22 mm): the drift the
     linear prediction used to miss. (The first second's 0.2–0.3 mm settle is the trim's
     own, no drift.)"""
     trim0 = hover_trim(preset, altitude_m=1.0)
@@ -169,7 +169,7 @@ def test_lqr_bus_voltage_compensation(preset):
     for comp in (True, False):
         ctrl = build_controller(preset, "lqr", mode=mode0)
         if not comp:
-            ctrl.params[L_V_TRIM] = 0.0
+            ctrl.params[LQ_V_TRIM] = 0.0
         res = simulate_closed_loop(preset, hold_reference(ref0), 6.0, controller=ctrl,
                                    x0=trim0.state(altitude_m=1.0), u0=trim0.inputs)
         h = res.altitude_m[res.time_s >= 2.0]

@@ -15,7 +15,7 @@ inertia estimate, allocation and motor inverse), with ``C_MODE`` one of:
   attitude loop (:func:`copterlab.control.cascade.attitude_wrench`, no yaw-rate
   feed-forward) → rate loop → allocation.
 
-The command lives in the controller state after the cascade's own slots (``CS_CMD``),
+The command lives in the controller state after the cascade's own slots (``CMD_BLOCK``),
 so the vehicle bundle carries it and a run flown in pieces holds it between them (a
 zero-order hold at the caller's rate); the loop only reads it. Not in the controller
 registry: it has no law of its own (flown from the CLI it would hold a zero command).
@@ -47,7 +47,7 @@ CMD_RATES = 1
 CMD_ATTITUDE = 2
 COMMAND_MODES = {"throttles": CMD_THROTTLES, "rates": CMD_RATES, "attitude": CMD_ATTITUDE}
 
-CS_CMD = CS_SIZE  # the command block, after the cascade's state
+CMD_BLOCK = CS_SIZE  # the command block, after the cascade's state
 CMD_THRUST = 0  # rates / attitude: collective thrust, N
 CMD_AXES = 1  # 3: p, q, r (rad/s) or roll, pitch, yaw (rad)
 
@@ -92,18 +92,18 @@ def build_command_controller(airframe: Airframe, mode: str, *, dt: float = DEFAU
 @kernel
 def command_step(x: np.ndarray, C: np.ndarray, cs: np.ndarray, wrench: np.ndarray,
                  u_out: np.ndarray) -> int:
-    """The controller stage of ``CTRL_COMMAND``: the held command in ``cs[CS_CMD:]`` →
+    """The controller stage of ``CTRL_COMMAND``: the held command in ``cs[CMD_BLOCK:]`` →
     the actuator commands ``u_out`` (throttles) or the wrench (rates, attitude). Returns
     the saturation flags known at this stage (none: 0)."""
     mode = int(C[C_MODE])
     if mode == CMD_THROTTLES:
         for a in range(u_out.shape[0]):
-            u_out[a] = cs[CS_CMD + a]
+            u_out[a] = cs[CMD_BLOCK + a]
         return 0
-    thrust = max(0.0, cs[CS_CMD + CMD_THRUST])
-    a0 = cs[CS_CMD + CMD_AXES]
-    a1 = cs[CS_CMD + CMD_AXES + 1]
-    a2 = cs[CS_CMD + CMD_AXES + 2]
+    thrust = max(0.0, cs[CMD_BLOCK + CMD_THRUST])
+    a0 = cs[CMD_BLOCK + CMD_AXES]
+    a1 = cs[CMD_BLOCK + CMD_AXES + 1]
+    a2 = cs[CMD_BLOCK + CMD_AXES + 2]
     if mode == CMD_RATES:
         p = min(max(a0, -C[C_RATE_MAX]), C[C_RATE_MAX])
         q = min(max(a1, -C[C_RATE_MAX + 1]), C[C_RATE_MAX + 1])

@@ -41,23 +41,23 @@ from copterlab.jit import kernel
 CTRL_LQR = 2  # the packed kind, C[0] (control/registry.py)
 
 # packed LQR parameters
-L_KIND = 0
-L_NR = 1
-L_NS = 2
-L_NZ = 3  # error states + 4 integrators
-L_DT = 4  # controller sample time
-L_THROTTLE = 5  # 1: inputs are throttles in [0, 1]
-L_QTRIM = 6  # 4: trim attitude (yaw 0)
-L_MODE = 10  # MODE_POSITION or MODE_ATTITUDE (horizontal position/velocity not fed back)
-L_POS_ERR_MAX = 11  # m: position errors are clipped (large steps ask for bounded effort)
-L_YAW_ERR_MAX = 12  # rad
-L_V_TRIM = 13  # V: the bus voltage at the trim (throttles scaled by L_V_TRIM / v_bus); 0: off
-L_ATT_I_ERR = 14  # rad: attitude mode's roll/pitch integrators fade out over this error
-L_KT = 15  # motor torque constant, N·m/A (the throttle's motor inverse, hover-thrust trim)
-L_RM = 16  # motor resistance, ohm
-L_I0 = 17  # motor no-load current, A
-L_HTE = 18  # the hover-thrust estimator's parameter block (control/hte.py)
-L_HEADER = L_HTE + HP_SIZE
+LQ_KIND = 0
+LQ_NR = 1
+LQ_NS = 2
+LQ_NZ = 3  # error states + 4 integrators
+LQ_DT = 4  # controller sample time
+LQ_THROTTLE = 5  # 1: inputs are throttles in [0, 1]
+LQ_QTRIM = 6  # 4: trim attitude (yaw 0)
+LQ_MODE = 10  # MODE_POSITION or MODE_ATTITUDE (horizontal position/velocity not fed back)
+LQ_POS_ERR_MAX = 11  # m: position errors are clipped (large steps ask for bounded effort)
+LQ_YAW_ERR_MAX = 12  # rad
+LQ_V_TRIM = 13  # V: the bus voltage at the trim (throttles scaled by LQ_V_TRIM / v_bus); 0: off
+LQ_ATT_I_ERR = 14  # rad: attitude mode's roll/pitch integrators fade out over this error
+LQ_KT = 15  # motor torque constant, N·m/A (the throttle's motor inverse, hover-thrust trim)
+LQ_RM = 16  # motor resistance, ohm
+LQ_I0 = 17  # motor no-load current, A
+LQ_HTE = 18  # the hover-thrust estimator's parameter block (control/hte.py)
+LQ_HEADER = LQ_HTE + HP_SIZE
 # then: rotor trim speeds (nr), servo trim angles (ns), u0 (nr + ns), K ((nr+ns) × nz),
 # servo angle limits (2 ns), rotor drag-torque coefficients (nr)
 
@@ -74,8 +74,8 @@ def _motor_voltage(C: np.ndarray, b: float, speed: float) -> float:
     """The steady-state motor inverse: the motor voltage that holds ``speed`` (rad/s)
     against the drag torque ``b·Ω²`` (the cascade's); the throttle is it over the bus
     voltage."""
-    i_m = b * speed * speed / C[L_KT] + C[L_I0]
-    return i_m * C[L_RM] + C[L_KT] * speed
+    i_m = b * speed * speed / C[LQ_KT] + C[LQ_I0]
+    return i_m * C[LQ_RM] + C[LQ_KT] * speed
 
 
 @kernel
@@ -87,11 +87,11 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
     velocity, attitude error, rates) are scalars, the rotor, servo and integrator
     entries are read where they live, and each input sums K[a, c]·z[c] in the
     order c = 0 … nz − 1 (allocation-free, so it runs as a kernel)."""
-    nr = int(C[L_NR])
-    ns = int(C[L_NS])
-    nz = int(C[L_NZ])
+    nr = int(C[LQ_NR])
+    ns = int(C[LQ_NS])
+    nz = int(C[LQ_NZ])
     nu = nr + ns
-    o_rt = L_HEADER
+    o_rt = LQ_HEADER
     o_st = o_rt + nr
     o_u0 = o_st + ns
     o_k = o_u0 + nu
@@ -101,11 +101,11 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
     # thrust T_h, rotor speeds by √(T_h/W₀) (thrust ∝ Ω²), throttles by the ratio of the
     # motor voltages the motor inverse needs for them; off (or T_h = W₀) it is the
     # designed trim
-    hte = C[L_HTE + HP_ON] != 0.0
+    hte = C[LQ_HTE + HP_ON] != 0.0
     sr = 1.0
     if hte:
-        th = hte_update(C, L_HTE, cs, LS_HTE, x[IDX_VEL + 2], x[IDX_POS + 2], C[L_DT])
-        sr = math.sqrt(th / C[L_HTE + HP_W0])
+        th = hte_update(C, LQ_HTE, cs, LS_HTE, x[IDX_VEL + 2], x[IDX_POS + 2], C[LQ_DT])
+        sr = math.sqrt(th / C[LQ_HTE + HP_W0])
         s_now = 0.0
         s_trim = 0.0
         for i in range(nr):
@@ -113,10 +113,10 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
             s_trim += C[o_rt + i] * C[o_rt + i]
         qa, qb = x[IDX_QUAT + 1], x[IDX_QUAT + 2]
         # this sample's vertical thrust in the nominal model's newtons: W₀ at the trim
-        hte_set_thrust(cs, LS_HTE, C[L_HTE + HP_W0] * s_now / s_trim
+        hte_set_thrust(cs, LS_HTE, C[LQ_HTE + HP_W0] * s_now / s_trim
                        * (1.0 - 2.0 * (qa * qa + qb * qb)))
-    attitude_mode = int(C[L_MODE]) == MODE_ATTITUDE
-    pmax = C[L_POS_ERR_MAX]
+    attitude_mode = int(C[LQ_MODE]) == MODE_ATTITUDE
+    pmax = C[LQ_POS_ERR_MAX]
     # K was designed at heading 0: express horizontal errors in the heading frame
     q0, q1, q2, q3 = x[IDX_QUAT], x[IDX_QUAT + 1], x[IDX_QUAT + 2], x[IDX_QUAT + 3]
     psi = math.atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
@@ -139,12 +139,12 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
         z4 = 0.0
     else:
         y0, y1, y2, y3 = euler_to_quat_scalar(0.0, 0.0, ref[REF_YAW])
-        r0, r1, r2, r3 = quat_mul_scalar(y0, y1, y2, y3, C[L_QTRIM], C[L_QTRIM + 1],
-                                         C[L_QTRIM + 2], C[L_QTRIM + 3])
+        r0, r1, r2, r3 = quat_mul_scalar(y0, y1, y2, y3, C[LQ_QTRIM], C[LQ_QTRIM + 1],
+                                         C[LQ_QTRIM + 2], C[LQ_QTRIM + 3])
     # δθ = 2·vec(q_ref⁻¹ ⊗ q), sign-fixed to w >= 0 (frames.quat_error_vec)
     e0, e1, e2, e3 = quat_mul_scalar(r0, -r1, -r2, -r3, q0, q1, q2, q3)
     sg = 2.0 if e0 >= 0.0 else -2.0
-    ymax = C[L_YAW_ERR_MAX]
+    ymax = C[LQ_YAW_ERR_MAX]
     z6 = sg * e1
     z7 = sg * e2
     z8 = min(max(sg * e3, -ymax), ymax)
@@ -161,8 +161,8 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
     # bus-voltage compensation (PX4's MC_BAT_SCALE_EN): K is designed at the trim's bus
     # voltage; the same motor voltage needs the throttle scaled by V_trim / V_bus
     vscale = 1.0
-    if C[L_THROTTLE] > 0.0 and C[L_V_TRIM] > 0.0 and v_bus > 0.0:
-        vscale = C[L_V_TRIM] / v_bus
+    if C[LQ_THROTTLE] > 0.0 and C[LQ_V_TRIM] > 0.0 and v_bus > 0.0:
+        vscale = C[LQ_V_TRIM] / v_bus
     i2 = cs[LS_INT + 2]
     i3 = cs[LS_INT + 3]
     flags = 0
@@ -170,7 +170,7 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
         v = C[o_u0 + a]
         if hte and a < nr and sr != 1.0:
             w_t = C[o_rt + a]
-            if C[L_THROTTLE] > 0.0:  # the voltage ratio: the bus voltage cancels
+            if C[LQ_THROTTLE] > 0.0:  # the voltage ratio: the bus voltage cancels
                 v *= (_motor_voltage(C, C[o_b + a], w_t * sr)
                       / _motor_voltage(C, C[o_b + a], w_t))
             else:
@@ -199,7 +199,7 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
         if a < nr:
             v *= vscale
             lo = 0.0
-            hi = 1.0 if C[L_THROTTLE] > 0.0 else np.inf
+            hi = 1.0 if C[LQ_THROTTLE] > 0.0 else np.inf
         else:
             lo = C[o_lim + 2 * (a - nr)]
             hi = C[o_lim + 2 * (a - nr) + 1]
@@ -208,9 +208,9 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
         u_out[a] = min(max(v, lo), hi)
     # integrate (world frame) only while no actuator saturates: conditional anti-windup
     if flags == 0:
-        dt = C[L_DT]
+        dt = C[LQ_DT]
         if attitude_mode:  # faded as the cascade's attitude integrator (PX4's factor)
-            ei = C[L_ATT_I_ERR]
+            ei = C[LQ_ATT_I_ERR]
             cs[LS_INT] += z6 * dt * max(0.0, 1.0 - (z6 / ei) ** 2)
             cs[LS_INT + 1] += z7 * dt * max(0.0, 1.0 - (z7 / ei) ** 2)
         else:
@@ -346,38 +346,38 @@ def design_lqr(airframe, *, dt_ctrl: float, weights: LQRWeights | None = None,
     nz = n + 4
     K = np.zeros((m, nz))  # the kernel's layout: every error state, then 4 integrators
     K[:, keep + list(range(n, nz))] = np.asarray(Kr)
-    C = np.zeros(L_HEADER + nr + ns + m + m * nz + 2 * ns + nr)
-    C[L_KIND] = CTRL_LQR
-    C[L_MODE] = MODE_ATTITUDE if mode == "attitude" else MODE_POSITION
-    C[L_POS_ERR_MAX] = position_error_max_m
-    C[L_YAW_ERR_MAX] = yaw_error_max_rad
-    C[L_ATT_I_ERR] = w.integral_attitude_fade_rad
-    C[L_NR], C[L_NS], C[L_NZ], C[L_DT] = nr, ns, nz, dt_ctrl
-    C[L_THROTTLE] = 1.0 if airframe.has_propulsion else 0.0
+    C = np.zeros(LQ_HEADER + nr + ns + m + m * nz + 2 * ns + nr)
+    C[LQ_KIND] = CTRL_LQR
+    C[LQ_MODE] = MODE_ATTITUDE if mode == "attitude" else MODE_POSITION
+    C[LQ_POS_ERR_MAX] = position_error_max_m
+    C[LQ_YAW_ERR_MAX] = yaw_error_max_rad
+    C[LQ_ATT_I_ERR] = w.integral_attitude_fade_rad
+    C[LQ_NR], C[LQ_NS], C[LQ_NZ], C[LQ_DT] = nr, ns, nz, dt_ctrl
+    C[LQ_THROTTLE] = 1.0 if airframe.has_propulsion else 0.0
     if airframe.has_propulsion:
         from copterlab.trim import hover_trim
 
-        C[L_V_TRIM] = hover_trim(airframe, altitude_m=1.0).battery_voltage_v
+        C[LQ_V_TRIM] = hover_trim(airframe, altitude_m=1.0).battery_voltage_v
         from copterlab.propulsion import torque_constant
 
         prop = airframe.propulsion
-        C[L_KT] = torque_constant(prop.motor.kv_rpm_per_v)
-        C[L_RM] = prop.motor.resistance_ohm
-        C[L_I0] = prop.motor.no_load_current_a
+        C[LQ_KT] = torque_constant(prop.motor.kv_rpm_per_v)
+        C[LQ_RM] = prop.motor.resistance_ohm
+        C[LQ_I0] = prop.motor.no_load_current_a
     from copterlab.units import G0
 
-    C[L_HTE : L_HTE + HP_SIZE] = pack_hte(hover_thrust, airframe.mass_kg * G0, dt_ctrl, G0)
-    o_b = L_HEADER + nr + ns + m + m * nz + 2 * ns
+    C[LQ_HTE : LQ_HTE + HP_SIZE] = pack_hte(hover_thrust, airframe.mass_kg * G0, dt_ctrl, G0)
+    o_b = LQ_HEADER + nr + ns + m + m * nz + 2 * ns
     C[o_b : o_b + nr] = [r.torque_coeff for r in airframe.rotors]
     x0 = lm.x0
-    C[L_QTRIM : L_QTRIM + 4] = x0[IDX_QUAT : IDX_QUAT + 4]
-    C[L_HEADER : L_HEADER + nr] = x0[IDX_ROTOR : IDX_ROTOR + nr]
-    C[L_HEADER + nr : L_HEADER + nr + ns] = x0[IDX_ROTOR + nr : IDX_ROTOR + nr + ns]
-    C[L_HEADER + nr + ns : L_HEADER + nr + ns + m] = lm.u0
-    C[L_HEADER + nr + ns + m : L_HEADER + nr + ns + m + m * nz] = K.ravel()
+    C[LQ_QTRIM : LQ_QTRIM + 4] = x0[IDX_QUAT : IDX_QUAT + 4]
+    C[LQ_HEADER : LQ_HEADER + nr] = x0[IDX_ROTOR : IDX_ROTOR + nr]
+    C[LQ_HEADER + nr : LQ_HEADER + nr + ns] = x0[IDX_ROTOR + nr : IDX_ROTOR + nr + ns]
+    C[LQ_HEADER + nr + ns : LQ_HEADER + nr + ns + m] = lm.u0
+    C[LQ_HEADER + nr + ns + m : LQ_HEADER + nr + ns + m + m * nz] = K.ravel()
     for j, sv in enumerate(airframe.servos):
-        C[L_HEADER + nr + ns + m + m * nz + 2 * j] = sv.angle_min_rad
-        C[L_HEADER + nr + ns + m + m * nz + 2 * j + 1] = sv.angle_max_rad
+        C[LQ_HEADER + nr + ns + m + m * nz + 2 * j] = sv.angle_min_rad
+        C[LQ_HEADER + nr + ns + m + m * nz + 2 * j + 1] = sv.angle_max_rad
     E = np.asarray(E)
     return C, {"lqr_closed_loop_eigenvalues": [[float(e.real), float(e.imag)] for e in E],
                "lqr_state_names": list(lm.state_names) + (

@@ -20,7 +20,7 @@ from gymnasium.utils import seeding
 from numba import njit, prange
 
 from copterlab.control.cascade import REF_SIZE
-from copterlab.control.command import CS_CMD
+from copterlab.control.command import CMD_BLOCK
 from copterlab.envs.task import GUARD_PENALTY, TOUCHDOWN_BONUS, Task, observe, reward
 from copterlab.errors import InputError
 from copterlab.estimation.layout import EO_SIZE, XE_SIZE
@@ -139,7 +139,7 @@ class Fleet:
             self._o_obs = int(s.L[L_X])
         L = s.L
         self._o_x, self._o_ref = int(L[L_X]), int(L[L_REF])
-        self._o_cmd = int(L[L_CS]) + CS_CMD
+        self._o_cmd = int(L[L_CS]) + CMD_BLOCK
         self._o_sm, self._o_gr, self._o_ev = int(L[L_SM]), int(L[L_GR]), int(L[L_EV])
         self._nx = nx
         self._wmax = np.array([r.speed_max_rad_s for r in af.rotors])

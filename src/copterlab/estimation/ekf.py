@@ -69,6 +69,12 @@ from copterlab.estimation.layout import (
     EX_BH,
     EX_W,
     INNOV_OFFSET,
+    KQ_STRIDE,
+    KR_DT,
+    KR_DTH,
+    KR_DV,
+    KR_OUT,
+    KR_T,
     KS_ACC,
     KS_DX,
     KS_GYRO_LAST,
@@ -95,13 +101,7 @@ from copterlab.estimation.layout import (
     N_ERR,
     N_MG,
     N_NOM,
-    Q_STRIDE,
     QUEUE,
-    R_DT,
-    R_DTH,
-    R_DV,
-    R_OUT,
-    R_T,
     RING_STRIDE,
 )
 from copterlab.frames import quat_mul_scalar, quat_to_rotmat_scalar
@@ -489,10 +489,10 @@ def _fuse_queued(EP: np.ndarray, es: np.ndarray, eo: np.ndarray, t_f: float,
     n = KS_NOM
     for kind in range(4):
         cnt = int(es[KS_QUEUE_N + kind])
-        base = KS_QUEUES + kind * QUEUE * Q_STRIDE
+        base = KS_QUEUES + kind * QUEUE * KQ_STRIDE
         used = 0
         for e in range(cnt):
-            q = base + e * Q_STRIDE
+            q = base + e * KQ_STRIDE
             if es[q] > t_f + half:
                 break
             used += 1
@@ -538,8 +538,8 @@ def _fuse_queued(EP: np.ndarray, es: np.ndarray, eo: np.ndarray, t_f: float,
                             EP[EP_R + 6])
         if used > 0:
             for e in range(used, cnt):
-                for i in range(Q_STRIDE):
-                    es[base + (e - used) * Q_STRIDE + i] = es[base + e * Q_STRIDE + i]
+                for i in range(KQ_STRIDE):
+                    es[base + (e - used) * KQ_STRIDE + i] = es[base + e * KQ_STRIDE + i]
             es[KS_QUEUE_N + kind] = cnt - used
 
 
@@ -547,13 +547,13 @@ def _fuse_queued(EP: np.ndarray, es: np.ndarray, eo: np.ndarray, t_f: float,
 def _enqueue(es: np.ndarray, kind: int, t: float, a: float, b: float, c: float, d: float,
              e: float, f: float) -> None:
     cnt = int(es[KS_QUEUE_N + kind])
-    base = KS_QUEUES + kind * QUEUE * Q_STRIDE
+    base = KS_QUEUES + kind * QUEUE * KQ_STRIDE
     if cnt == QUEUE:  # full: drop the oldest
         for j in range(1, QUEUE):
-            for i in range(Q_STRIDE):
-                es[base + (j - 1) * Q_STRIDE + i] = es[base + j * Q_STRIDE + i]
+            for i in range(KQ_STRIDE):
+                es[base + (j - 1) * KQ_STRIDE + i] = es[base + j * KQ_STRIDE + i]
         cnt -= 1
-    q = base + cnt * Q_STRIDE
+    q = base + cnt * KQ_STRIDE
     es[q] = t
     es[q + 1] = a
     es[q + 2] = b
@@ -612,19 +612,19 @@ def ekf_step(t: float, y: np.ndarray, EP: np.ndarray, es: np.ndarray, xe: np.nda
                 es[rb + i] = es[a + i]
                 es[a + i] = 0.0
             for i in range(10):
-                es[rb + R_OUT + i] = es[KS_OUT + i]
-            es[rb + R_T] = t + dt
+                es[rb + KR_OUT + i] = es[KS_OUT + i]
+            es[rb + KR_T] = t + dt
             es[KS_N_ACC] = 0.0
             nring += 1
             delay = int(EP[EP_EKF_DELAY])
             while nring > delay:
                 rb = KS_RING + head * RING_STRIDE
-                T = es[rb + R_DT]
-                _predict(EP, es, es[rb + R_DTH], es[rb + R_DTH + 1], es[rb + R_DTH + 2],
-                         es[rb + R_DV], es[rb + R_DV + 1], es[rb + R_DV + 2], T)
-                es[KS_T_F] = es[rb + R_T]
+                T = es[rb + KR_DT]
+                _predict(EP, es, es[rb + KR_DTH], es[rb + KR_DTH + 1], es[rb + KR_DTH + 2],
+                         es[rb + KR_DV], es[rb + KR_DV + 1], es[rb + KR_DV + 2], T)
+                es[KS_T_F] = es[rb + KR_T]
                 for i in range(10):
-                    es[KS_OUT_AT_F + i] = es[rb + R_OUT + i]
+                    es[KS_OUT_AT_F + i] = es[rb + KR_OUT + i]
                 _fuse_queued(EP, es, eo, es[KS_T_F], 0.5 * T)
                 head += 1
                 if head == DELAY_MAX + 1:

@@ -18,11 +18,11 @@ import numpy as np
 
 from copterlab.errors import InputError
 from copterlab.sensors.pack import (
-    S_BARO,
-    S_GPS,
-    S_IMU,
-    S_MAG,
-    S_RANGE,
+    SN_BARO,
+    SN_GPS,
+    SN_IMU,
+    SN_MAG,
+    SN_RANGE,
     SP_ACCEL,
     SP_DT,
     SP_GRAVITY,
@@ -126,17 +126,17 @@ KS_OUT = KS_T_F + 1  # 10: output predictor p, v, q (the present)
 KS_RING_N = KS_OUT + 10  # filter periods waiting in the ring
 KS_RING_HEAD = KS_RING_N + 1
 KS_RING = KS_RING_HEAD + 1  # (DELAY_MAX + 1) × RING_STRIDE
-R_DTH = 0  # 3
-R_DV = 3  # 3
-R_DT = 6
-R_OUT = 7  # 10: the output predictor at the period's end
-R_T = 17  # the period's end time
+KR_DTH = 0  # 3
+KR_DV = 3  # 3
+KR_DT = 6
+KR_OUT = 7  # 10: the output predictor at the period's end
+KR_T = 17  # the period's end time
 RING_STRIDE = 18
 KS_OUT_AT_F = KS_RING + (DELAY_MAX + 1) * RING_STRIDE  # 10: output predictor at t_f
 KS_QUEUES = KS_OUT_AT_F + 10
-Q_STRIDE = 8  # t, up to 6 values, valid
-Q_GPS = 0  # queue order: gps, baro, mag, range
-KS_QUEUE_N = KS_QUEUES + 4 * QUEUE * Q_STRIDE  # 4 counts
+KQ_STRIDE = 8  # t, up to 6 values, valid
+KQ_GPS = 0  # queue order: gps, baro, mag, range
+KS_QUEUE_N = KS_QUEUES + 4 * QUEUE * KQ_STRIDE  # 4 counts
 KS_GYRO_LAST = KS_QUEUE_N + 4  # 3
 KS_MAT = KS_GYRO_LAST + 3  # 18 scratch: the transition's 3×3 blocks
 KS_SIZE = KS_MAT + 18
@@ -174,13 +174,13 @@ def pack_estimator(kind: str, SP: np.ndarray, profile: SensorProfile | None = No
     EP[EP_KIND] = KINDS[kind]
     EP[EP_DT] = SP[SP_DT]
     EP[EP_GRAVITY] = SP[SP_GRAVITY]
-    imu_on = SP[SP_ON + S_IMU] > 0.0
+    imu_on = SP[SP_ON + SN_IMU] > 0.0
     EP[EP_HAS_GYRO] = 1.0 if imu_on and SP[SP_GYRO + T_ON] > 0.0 else 0.0
     EP[EP_HAS_ACCEL] = 1.0 if imu_on and SP[SP_ACCEL + T_ON] > 0.0 else 0.0
-    for slot, s in ((EP_HAS_BARO, S_BARO), (EP_HAS_GPS, S_GPS), (EP_HAS_MAG, S_MAG),
-                    (EP_HAS_RANGE, S_RANGE)):
+    for slot, s in ((EP_HAS_BARO, SN_BARO), (EP_HAS_GPS, SN_GPS), (EP_HAS_MAG, SN_MAG),
+                    (EP_HAS_RANGE, SN_RANGE)):
         EP[slot] = SP[SP_ON + s]
-    f_imu = 1.0 / (SP[SP_DT] * SP[SP_RATIO + S_IMU]) if imu_on else 1.0 / SP[SP_DT]
+    f_imu = 1.0 / (SP[SP_DT] * SP[SP_RATIO + SN_IMU]) if imu_on else 1.0 / SP[SP_DT]
     EP[EP_IMU_DT] = 1.0 / f_imu
     EP[EP_CF_KP] = cf_kp
     EP[EP_CF_KI] = cf_ki

@@ -155,13 +155,13 @@ def lqr_model_airframe():
 def _lqr_closed_loop_eigs(ctrl) -> np.ndarray:
     """Eigenvalues of the real vehicle's hover linearization (with the LQR's integrators)
     closed by the packed LQR ``ctrl`` (designed on any model of it)."""
-    from copterlab.control.lqr import L_HEADER, L_NZ
+    from copterlab.control.lqr import LQ_HEADER, LQ_NZ
 
     a = airframe()
     nr, ns = a.n_rotors, a.n_servos
     m = nr + ns
-    nz = int(ctrl.params[L_NZ])
-    o = L_HEADER + nr + ns + m
+    nz = int(ctrl.params[LQ_NZ])
+    o = LQ_HEADER + nr + ns + m
     K = ctrl.params[o : o + m * nz].reshape(m, nz)
     lm = linearize(a, outputs=("z",), inputs="actuators")
     A, B = lm.A, lm.B

@@ -43,22 +43,22 @@ from copterlab.sensors.pack import (
     B_GE_M,
     B_NOISE,
     B_RES,
-    E_NOISE,
-    E_RES,
-    G_LATENCY_STEPS,
-    G_N_OUTAGES,
-    G_OUTAGES,
-    G_POS_NOISE,
-    G_VEL_NOISE,
-    G_WANDER_PHI,
-    G_WANDER_Q,
-    G_WANDER_S,
+    EC_NOISE,
+    EC_RES,
+    GP_LATENCY_STEPS,
+    GP_N_OUTAGES,
+    GP_OUTAGES,
+    GP_POS_NOISE,
+    GP_VEL_NOISE,
+    GP_WANDER_PHI,
+    GP_WANDER_Q,
+    GP_WANDER_S,
     GPS_MAX_PENDING,
-    M_FIELD_W,
-    M_HARD,
-    M_NOISE,
-    M_RES,
-    M_SOFT,
+    MA_FIELD_W,
+    MA_HARD,
+    MA_NOISE,
+    MA_RES,
+    MA_SOFT,
     N_GM,
     PEND_FIX,
     PEND_POS,
@@ -70,12 +70,12 @@ from copterlab.sensors.pack import (
     RF_MIN,
     RF_NOISE,
     RF_POS,
-    S_BARO,
-    S_ESC,
-    S_GPS,
-    S_IMU,
-    S_MAG,
-    S_RANGE,
+    SN_BARO,
+    SN_ESC,
+    SN_GPS,
+    SN_IMU,
+    SN_MAG,
+    SN_RANGE,
     SP_ACCEL,
     SP_BARO,
     SP_BIAS_EVERY,
@@ -220,7 +220,7 @@ def sensors_init(SP: np.ndarray, ss: np.ndarray) -> None:
     for c in range(3):
         w0, _ = counter_normal_pair(seed, ST_INIT, j)
         j += 1
-        ss[SS_GPS_WANDER + c] = SP[SP_GPS + G_WANDER_S + (0 if c < 2 else 1)] * w0
+        ss[SS_GPS_WANDER + c] = SP[SP_GPS + GP_WANDER_S + (0 if c < 2 else 1)] * w0
     for p in range(GPS_MAX_PENDING):
         ss[SS_GPS_PEND + p * PEND_SIZE + PEND_STEP] = -1.0
     for i in range(_nr(SP)):
@@ -325,10 +325,10 @@ def imu_step(k: int, t: float, x: np.ndarray, xdot: np.ndarray, SP: np.ndarray,
                 ph -= 2.0 * math.pi
             ss[SS_VIB_PHASE + i] = ph
     lpf = int(SP[SP_LPF])
-    due = _due(SP, ss, S_IMU, k)
+    due = _due(SP, ss, SN_IMU, k)
     if lpf == 0 and not due:
         return
-    n_white = k if lpf > 0 else int(ss[SS_COUNT + S_IMU]) - 1
+    n_white = k if lpf > 0 else int(ss[SS_COUNT + SN_IMU]) - 1
     seed = _seed(SP)
     n00, n01 = counter_normal_pair(seed, ST_IMU_WHITE, n_white)
     n10, n11 = counter_normal_pair(seed, ST_IMU_WHITE + 1, n_white)
@@ -381,7 +381,7 @@ def imu_step(k: int, t: float, x: np.ndarray, xdot: np.ndarray, SP: np.ndarray,
     if due:
         y[Y_IMU_NEW] = 1.0
         y[Y_IMU_T] = t
-        n = int(ss[SS_COUNT + S_IMU])  # samples taken, this one included
+        n = int(ss[SS_COUNT + SN_IMU])  # samples taken, this one included
         every = int(SP[SP_BIAS_EVERY])
         if every < 1:
             every = 1
@@ -394,9 +394,9 @@ def baro_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
               y: np.ndarray) -> None:
     """The barometer's part of :func:`sensors_step` (height above the datum, m, up)."""
     y[Y_BARO_NEW] = 0.0
-    if not _due(SP, ss, S_BARO, k):
+    if not _due(SP, ss, SN_BARO, k):
         return
-    n = int(ss[SS_COUNT + S_BARO])
+    n = int(ss[SS_COUNT + SN_BARO])
     w0, w1 = counter_normal_pair(_seed(SP), ST_BARO, n)
     h = -x[IDX_POS + 2]
     o = SP_BARO
@@ -413,8 +413,8 @@ def baro_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
 @kernel
 def _gps_fix(SP: np.ndarray, t: float) -> float:
     o = SP_GPS
-    for i in range(int(SP[o + G_N_OUTAGES])):
-        if SP[o + G_OUTAGES + 2 * i] <= t < SP[o + G_OUTAGES + 2 * i + 1]:
+    for i in range(int(SP[o + GP_N_OUTAGES])):
+        if SP[o + GP_OUTAGES + 2 * i] <= t < SP[o + GP_OUTAGES + 2 * i + 1]:
             return 0.0
     return 1.0
 
@@ -425,8 +425,8 @@ def gps_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
     """The GPS's part of :func:`sensors_step`: sample, queue for the latency, release."""
     y[Y_GPS_NEW] = 0.0
     o = SP_GPS
-    if _due(SP, ss, S_GPS, k):
-        n = int(ss[SS_COUNT + S_GPS])
+    if _due(SP, ss, SN_GPS, k):
+        n = int(ss[SS_COUNT + SN_GPS])
         seed = _seed(SP)
         p0, p1 = counter_normal_pair(seed, ST_GPS, n)
         p2, v0 = counter_normal_pair(seed, ST_GPS + 1, n)
@@ -440,7 +440,7 @@ def gps_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
                 break
         if slot >= 0:  # always free: the profile keeps latency < GPS_MAX_PENDING periods
             b = SS_GPS_PEND + slot * PEND_SIZE
-            ss[b + PEND_STEP] = k + SP[o + G_LATENCY_STEPS]
+            ss[b + PEND_STEP] = k + SP[o + GP_LATENCY_STEPS]
             ss[b + PEND_T] = t
             ss[b + PEND_FIX] = _gps_fix(SP, t)
             for c in range(3):
@@ -448,13 +448,13 @@ def gps_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
                 pn = p0 if c == 0 else (p1 if c == 1 else p2)
                 vn = v0 if c == 0 else (v1 if c == 1 else v2)
                 ss[b + PEND_POS + c] = (x[IDX_POS + c] + ss[SS_GPS_WANDER + c]
-                                        + SP[o + G_POS_NOISE + hv] * pn)
-                ss[b + PEND_VEL + c] = x[IDX_VEL + c] + SP[o + G_VEL_NOISE + hv] * vn
+                                        + SP[o + GP_POS_NOISE + hv] * pn)
+                ss[b + PEND_VEL + c] = x[IDX_VEL + c] + SP[o + GP_VEL_NOISE + hv] * vn
         for c in range(3):
             hv = 0 if c < 2 else 1
             qn = q0 if c == 0 else (q1 if c == 1 else q2)
-            ss[SS_GPS_WANDER + c] = (SP[o + G_WANDER_PHI] * ss[SS_GPS_WANDER + c]
-                                     + SP[o + G_WANDER_Q + hv] * qn)
+            ss[SS_GPS_WANDER + c] = (SP[o + GP_WANDER_PHI] * ss[SS_GPS_WANDER + c]
+                                     + SP[o + GP_WANDER_Q + hv] * qn)
     # release the oldest fix that is due (at most one a step: the periods are longer)
     best = -1
     for p in range(GPS_MAX_PENDING):
@@ -481,24 +481,24 @@ def mag_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
              y: np.ndarray) -> None:
     """The magnetometer's part of :func:`sensors_step` (body FRD, T)."""
     y[Y_MAG_NEW] = 0.0
-    if not _due(SP, ss, S_MAG, k):
+    if not _due(SP, ss, SN_MAG, k):
         return
-    n = int(ss[SS_COUNT + S_MAG])
+    n = int(ss[SS_COUNT + SN_MAG])
     seed = _seed(SP)
     m0, m1 = counter_normal_pair(seed, ST_MAG, n)
     m2, _ = counter_normal_pair(seed, ST_MAG + 1, n)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_rotmat_scalar(
         x[IDX_QUAT], x[IDX_QUAT + 1], x[IDX_QUAT + 2], x[IDX_QUAT + 3])
     o = SP_MAG
-    mn, me, md = SP[o + M_FIELD_W], SP[o + M_FIELD_W + 1], SP[o + M_FIELD_W + 2]
+    mn, me, md = SP[o + MA_FIELD_W], SP[o + MA_FIELD_W + 1], SP[o + MA_FIELD_W + 2]
     bx = r00 * mn + r10 * me + r20 * md
     by = r01 * mn + r11 * me + r21 * md
     bz = r02 * mn + r12 * me + r22 * md
     for c in range(3):
-        s = o + M_SOFT + 3 * c
-        v = SP[s] * bx + SP[s + 1] * by + SP[s + 2] * bz + SP[o + M_HARD + c]
-        v += SP[o + M_NOISE] * (m0 if c == 0 else (m1 if c == 1 else m2))
-        y[Y_MAG + c] = _quantise(v, SP[o + M_RES])
+        s = o + MA_SOFT + 3 * c
+        v = SP[s] * bx + SP[s + 1] * by + SP[s + 2] * bz + SP[o + MA_HARD + c]
+        v += SP[o + MA_NOISE] * (m0 if c == 0 else (m1 if c == 1 else m2))
+        y[Y_MAG + c] = _quantise(v, SP[o + MA_RES])
     y[Y_MAG_NEW] = 1.0
     y[Y_MAG_T] = t
 
@@ -508,9 +508,9 @@ def range_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
                y: np.ndarray) -> None:
     """The rangefinder's part of :func:`sensors_step` (slant range along body +z, m)."""
     y[Y_RANGE_NEW] = 0.0
-    if not _due(SP, ss, S_RANGE, k):
+    if not _due(SP, ss, SN_RANGE, k):
         return
-    n = int(ss[SS_COUNT + S_RANGE])
+    n = int(ss[SS_COUNT + SN_RANGE])
     w0, _ = counter_normal_pair(_seed(SP), ST_RANGE, n)
     qw, qx, qy, qz = x[IDX_QUAT], x[IDX_QUAT + 1], x[IDX_QUAT + 2], x[IDX_QUAT + 3]
     r20 = 2.0 * (qx * qz - qw * qy)
@@ -539,9 +539,9 @@ def esc_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
              y: np.ndarray) -> None:
     """The ESC telemetry's part of :func:`sensors_step` (rotor speeds, rad/s)."""
     y[Y_ESC_NEW] = 0.0
-    if not _due(SP, ss, S_ESC, k):
+    if not _due(SP, ss, SN_ESC, k):
         return
-    n = int(ss[SS_COUNT + S_ESC])
+    n = int(ss[SS_COUNT + SN_ESC])
     seed = _seed(SP)
     nr = _nr(SP)
     for i in range(0, nr, 2):
@@ -549,8 +549,8 @@ def esc_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
         for h in range(2):
             r = i + h
             if r < nr:
-                v = x[IDX_ROTOR + r] + SP[SP_ESC + E_NOISE] * (e0 if h == 0 else e1)
-                y[Y_ESC + r] = _quantise(v, SP[SP_ESC + E_RES])
+                v = x[IDX_ROTOR + r] + SP[SP_ESC + EC_NOISE] * (e0 if h == 0 else e1)
+                y[Y_ESC + r] = _quantise(v, SP[SP_ESC + EC_RES])
     y[Y_ESC_NEW] = 1.0
     y[Y_ESC_T] = t
 
@@ -562,17 +562,17 @@ def sensors_step(k: int, t: float, x: np.ndarray, xdot: np.ndarray, SP: np.ndarr
     whose sample is due writes its slots of ``y`` and sets its ``*_NEW`` flag (cleared
     otherwise; the values hold). ``x`` is the true state at ``t``, ``xdot`` its
     derivative (only v̇ and ω̇ are read, by the accelerometer)."""
-    if SP[SP_ON + S_IMU] > 0.0:
+    if SP[SP_ON + SN_IMU] > 0.0:
         imu_step(k, t, x, xdot, SP, ss, y)
-    if SP[SP_ON + S_BARO] > 0.0:
+    if SP[SP_ON + SN_BARO] > 0.0:
         baro_step(k, t, x, SP, ss, y)
-    if SP[SP_ON + S_GPS] > 0.0:
+    if SP[SP_ON + SN_GPS] > 0.0:
         gps_step(k, t, x, SP, ss, y)
-    if SP[SP_ON + S_MAG] > 0.0:
+    if SP[SP_ON + SN_MAG] > 0.0:
         mag_step(k, t, x, SP, ss, y)
-    if SP[SP_ON + S_RANGE] > 0.0:
+    if SP[SP_ON + SN_RANGE] > 0.0:
         range_step(k, t, x, SP, ss, y)
-    if SP[SP_ON + S_ESC] > 0.0:
+    if SP[SP_ON + SN_ESC] > 0.0:
         esc_step(k, t, x, SP, ss, y)
 
 
@@ -630,7 +630,7 @@ def imu_record(SP: np.ndarray, ss: np.ndarray, x: np.ndarray, xdot: np.ndarray,
     input of an Allan-deviation analysis without holding every sample."""
     ny = Y_BASE_SIZE + int(SP[SP_NR])
     y = np.zeros(ny)
-    n_bins = n_steps // max(1, int(round(SP[SP_RATIO + S_IMU]))) // bin_samples
+    n_bins = n_steps // max(1, int(round(SP[SP_RATIO + SN_IMU]))) // bin_samples
     out = np.zeros((n_bins, 6))
     acc = np.zeros(6)
     m = 0

@@ -29,12 +29,12 @@ from copterlab.sensors.profile import GPS_MAX_PENDING, MAX_OUTAGES, SensorProfil
 from copterlab.units import G0
 
 # --- sensor indices (schedules, on-flags) ---------------------------------------------
-S_IMU = 0
-S_BARO = 1
-S_GPS = 2
-S_MAG = 3
-S_RANGE = 4
-S_ESC = 5
+SN_IMU = 0
+SN_BARO = 1
+SN_GPS = 2
+SN_MAG = 3
+SN_RANGE = 4
+SN_ESC = 5
 N_SENSORS = 6
 SENSOR_KEYS = ("imu", "baro", "gps", "mag", "rangefinder", "esc")
 
@@ -77,28 +77,28 @@ B_RES = 4
 B_GE_M = 5
 B_GE_H = 6
 SP_GPS = SP_BARO + 7
-G_POS_NOISE = 0  # 2: horizontal, vertical
-G_VEL_NOISE = 2  # 2
-G_WANDER_PHI = 4
-G_WANDER_Q = 5  # 2
-G_WANDER_S = 7  # 2
-G_LATENCY_STEPS = 9
-G_N_OUTAGES = 10
-G_OUTAGES = 11  # MAX_OUTAGES × (start, end)
-SP_MAG = SP_GPS + G_OUTAGES + 2 * MAX_OUTAGES
-M_NOISE = 0
-M_FIELD_W = 1  # 3, NED, T
-M_HARD = 4  # 3, body, T
-M_SOFT = 7  # 9, row-major
-M_RES = 16
+GP_POS_NOISE = 0  # 2: horizontal, vertical
+GP_VEL_NOISE = 2  # 2
+GP_WANDER_PHI = 4
+GP_WANDER_Q = 5  # 2
+GP_WANDER_S = 7  # 2
+GP_LATENCY_STEPS = 9
+GP_N_OUTAGES = 10
+GP_OUTAGES = 11  # MAX_OUTAGES × (start, end)
+SP_MAG = SP_GPS + GP_OUTAGES + 2 * MAX_OUTAGES
+MA_NOISE = 0
+MA_FIELD_W = 1  # 3, NED, T
+MA_HARD = 4  # 3, body, T
+MA_SOFT = 7  # 9, row-major
+MA_RES = 16
 SP_RANGE = SP_MAG + 17
 RF_NOISE = 0
 RF_MIN = 1
 RF_MAX = 2
 RF_POS = 3  # 3
 SP_ESC = SP_RANGE + 6
-E_NOISE = 0
-E_RES = 1
+EC_NOISE = 0
+EC_RES = 1
 SP_ROTORS = SP_ESC + 2  # n_rotors: each rotor's maximum speed, rad/s
 SP_BASE_SIZE = SP_ROTORS
 
@@ -292,8 +292,8 @@ def pack_sensors(profile: SensorProfile, *, dt: float, seed: int = 0,
     imu = profile.imu
     if imu is not None:
         f_s = _rate(profile, "imu", imu.rate_hz, dt)
-        SP[SP_ON + S_IMU] = 1.0
-        SP[SP_RATIO + S_IMU] = f_phys / f_s
+        SP[SP_ON + SN_IMU] = 1.0
+        SP[SP_RATIO + SN_IMU] = f_phys / f_s
         filtered = imu.lpf_hz > 0.0
         if filtered:
             if imu.lpf_hz >= 0.5 * f_phys:
@@ -313,8 +313,8 @@ def pack_sensors(profile: SensorProfile, *, dt: float, seed: int = 0,
     b = profile.baro
     if b is not None:
         f_s = _rate(profile, "baro", b.rate_hz, dt)
-        SP[SP_ON + S_BARO] = 1.0
-        SP[SP_RATIO + S_BARO] = f_phys / f_s
+        SP[SP_ON + SN_BARO] = 1.0
+        SP[SP_RATIO + SN_BARO] = f_phys / f_s
         phi = math.exp(-1.0 / (f_s * b.drift_tau_s))
         SP[SP_BARO + B_NOISE] = b.noise_m
         SP[SP_BARO + B_DRIFT_PHI] = phi
@@ -329,41 +329,41 @@ def pack_sensors(profile: SensorProfile, *, dt: float, seed: int = 0,
         if duration_s is not None and g.latency_s >= duration_s:
             _fail(profile, "gps.latency_s", f"{g.latency_s:g} s is not shorter than the run "
                   f"({duration_s:g} s): no fix would arrive")
-        SP[SP_ON + S_GPS] = 1.0
-        SP[SP_RATIO + S_GPS] = f_phys / f_s
+        SP[SP_ON + SN_GPS] = 1.0
+        SP[SP_RATIO + SN_GPS] = f_phys / f_s
         o = SP_GPS
-        SP[o + G_POS_NOISE : o + G_POS_NOISE + 2] = g.pos_noise_m
-        SP[o + G_VEL_NOISE : o + G_VEL_NOISE + 2] = g.vel_noise_m_s
+        SP[o + GP_POS_NOISE : o + GP_POS_NOISE + 2] = g.pos_noise_m
+        SP[o + GP_VEL_NOISE : o + GP_VEL_NOISE + 2] = g.vel_noise_m_s
         phi = math.exp(-1.0 / (f_s * g.wander_tau_s))
-        SP[o + G_WANDER_PHI] = phi
+        SP[o + GP_WANDER_PHI] = phi
         for c in range(2):
-            SP[o + G_WANDER_Q + c] = g.wander_m[c] * math.sqrt(1.0 - phi * phi)
-            SP[o + G_WANDER_S + c] = g.wander_m[c]
-        SP[o + G_LATENCY_STEPS] = round(g.latency_s / dt)
-        SP[o + G_N_OUTAGES] = len(g.outages_s)
+            SP[o + GP_WANDER_Q + c] = g.wander_m[c] * math.sqrt(1.0 - phi * phi)
+            SP[o + GP_WANDER_S + c] = g.wander_m[c]
+        SP[o + GP_LATENCY_STEPS] = round(g.latency_s / dt)
+        SP[o + GP_N_OUTAGES] = len(g.outages_s)
         for i, (a, e) in enumerate(g.outages_s):
-            SP[o + G_OUTAGES + 2 * i] = a
-            SP[o + G_OUTAGES + 2 * i + 1] = e
+            SP[o + GP_OUTAGES + 2 * i] = a
+            SP[o + GP_OUTAGES + 2 * i + 1] = e
     m = profile.mag
     if m is not None:
         f_s = _rate(profile, "mag", m.rate_hz, dt)
-        SP[SP_ON + S_MAG] = 1.0
-        SP[SP_RATIO + S_MAG] = f_phys / f_s
+        SP[SP_ON + SN_MAG] = 1.0
+        SP[SP_RATIO + SN_MAG] = f_phys / f_s
         o = SP_MAG
-        SP[o + M_NOISE] = m.noise_t
+        SP[o + MA_NOISE] = m.noise_t
         ci = math.cos(m.inclination_rad)
-        SP[o + M_FIELD_W : o + M_FIELD_W + 3] = (
+        SP[o + MA_FIELD_W : o + MA_FIELD_W + 3] = (
             m.field_t * ci * math.cos(m.declination_rad),
             m.field_t * ci * math.sin(m.declination_rad),
             m.field_t * math.sin(m.inclination_rad))
-        SP[o + M_HARD : o + M_HARD + 3] = m.hard_iron_t
-        SP[o + M_SOFT : o + M_SOFT + 9] = np.asarray(m.soft_iron, dtype=float).ravel()
-        SP[o + M_RES] = m.resolution_t
+        SP[o + MA_HARD : o + MA_HARD + 3] = m.hard_iron_t
+        SP[o + MA_SOFT : o + MA_SOFT + 9] = np.asarray(m.soft_iron, dtype=float).ravel()
+        SP[o + MA_RES] = m.resolution_t
     r = profile.rangefinder
     if r is not None:
         f_s = _rate(profile, "rangefinder", r.rate_hz, dt)
-        SP[SP_ON + S_RANGE] = 1.0
-        SP[SP_RATIO + S_RANGE] = f_phys / f_s
+        SP[SP_ON + SN_RANGE] = 1.0
+        SP[SP_RATIO + SN_RANGE] = f_phys / f_s
         SP[SP_RANGE + RF_NOISE] = r.noise_m
         SP[SP_RANGE + RF_MIN] = r.min_m
         SP[SP_RANGE + RF_MAX] = min(r.max_m, np.finfo(float).max)
@@ -371,10 +371,10 @@ def pack_sensors(profile: SensorProfile, *, dt: float, seed: int = 0,
     e = profile.esc
     if e is not None and nr > 0:
         f_s = _rate(profile, "esc", e.rate_hz, dt)
-        SP[SP_ON + S_ESC] = 1.0
-        SP[SP_RATIO + S_ESC] = f_phys / f_s
-        SP[SP_ESC + E_NOISE] = e.noise_rad_s
-        SP[SP_ESC + E_RES] = e.resolution_rad_s
+        SP[SP_ON + SN_ESC] = 1.0
+        SP[SP_RATIO + SN_ESC] = f_phys / f_s
+        SP[SP_ESC + EC_NOISE] = e.noise_rad_s
+        SP[SP_ESC + EC_RES] = e.resolution_rad_s
     return SP
 
 

@@ -38,16 +38,16 @@ PWM_TRIM_US = 1500
 MAX_CHANNELS = 32
 
 # packed row of the map (one per actuator input, in the airframe's input order)
-M_CHANNEL = 0  # 0-based output
-M_KIND = 1  # KIND_*
-M_PWM_MIN = 2
-M_PWM_MAX = 3
-M_PWM_TRIM = 4
-M_SCALE = 5  # motor: 1 (throttle) or the maximum speed (rad/s); servo: rad per unit above trim
-M_MID = 6  # servo: the angle at trim (rad)
-M_LO = 7  # servo: the angle limits (rad)
-M_HI = 8
-M_SIZE = 9
+PM_CHANNEL = 0  # 0-based output
+PM_KIND = 1  # KIND_*
+PM_PWM_MIN = 2
+PM_PWM_MAX = 3
+PM_PWM_TRIM = 4
+PM_SCALE = 5  # motor: 1 (throttle) or the maximum speed (rad/s); servo: rad per unit above trim
+PM_MID = 6  # servo: the angle at trim (rad)
+PM_LO = 7  # servo: the angle limits (rad)
+PM_HI = 8
+PM_SIZE = 9
 KIND_THROTTLE = 0
 KIND_SPEED = 1
 KIND_SERVO = 2
@@ -213,29 +213,29 @@ def load_map(path: str | Path, airframe: Airframe) -> OutputMap:
 
 
 def pack_map(omap: OutputMap, airframe: Airframe) -> np.ndarray:
-    """The table as the (n_inputs, M_SIZE) array the frame kernel reads."""
-    M = np.zeros((airframe.n_inputs, M_SIZE))
+    """The table as the (n_inputs, PM_SIZE) array the frame kernel reads."""
+    M = np.zeros((airframe.n_inputs, PM_SIZE))
     servo_index = {s.name: j for j, s in enumerate(airframe.servos)}
     for a, o in enumerate(omap.outputs):
         row = M[a]
-        row[M_CHANNEL] = o.channel - 1
-        row[M_PWM_MIN], row[M_PWM_MAX] = o.pwm_min, o.pwm_max
+        row[PM_CHANNEL] = o.channel - 1
+        row[PM_PWM_MIN], row[PM_PWM_MAX] = o.pwm_min, o.pwm_max
         if o.actuator.startswith("rotor"):
             i = int(o.actuator.split()[1]) - 1
             if airframe.has_propulsion:
-                row[M_KIND], row[M_SCALE] = KIND_THROTTLE, 1.0
+                row[PM_KIND], row[PM_SCALE] = KIND_THROTTLE, 1.0
             else:
-                row[M_KIND], row[M_SCALE] = KIND_SPEED, airframe.rotors[i].speed_max_rad_s
+                row[PM_KIND], row[PM_SCALE] = KIND_SPEED, airframe.rotors[i].speed_max_rad_s
         else:
             j = servo_index[o.actuator.split(" ", 1)[1]]
             s = airframe.servos[j]
             half = 0.5 * (s.angle_max_rad - s.angle_min_rad)
             sign = -_servo_side(airframe, j) * (-1.0 if o.reversed else 1.0)
-            row[M_KIND] = KIND_SERVO
-            row[M_PWM_TRIM] = o.pwm_trim
-            row[M_SCALE] = sign * half
-            row[M_MID] = 0.5 * (s.angle_max_rad + s.angle_min_rad)
-            row[M_LO], row[M_HI] = s.angle_min_rad, s.angle_max_rad
+            row[PM_KIND] = KIND_SERVO
+            row[PM_PWM_TRIM] = o.pwm_trim
+            row[PM_SCALE] = sign * half
+            row[PM_MID] = 0.5 * (s.angle_max_rad + s.angle_min_rad)
+            row[PM_LO], row[PM_HI] = s.angle_min_rad, s.angle_max_rad
     return M
 
 
@@ -248,12 +248,12 @@ def pwm_for(omap: OutputMap, airframe: Airframe, inputs) -> list[int]:
     for a, o in enumerate(omap.outputs):
         row = M[a]
         v = float(inputs[a])
-        if row[M_KIND] == KIND_SERVO:
-            frac = (v - row[M_MID]) / row[M_SCALE]
-            span = (row[M_PWM_MAX] - row[M_PWM_TRIM]) if frac >= 0 else \
-                (row[M_PWM_TRIM] - row[M_PWM_MIN])
-            p = row[M_PWM_TRIM] + frac * span
+        if row[PM_KIND] == KIND_SERVO:
+            frac = (v - row[PM_MID]) / row[PM_SCALE]
+            span = (row[PM_PWM_MAX] - row[PM_PWM_TRIM]) if frac >= 0 else \
+                (row[PM_PWM_TRIM] - row[PM_PWM_MIN])
+            p = row[PM_PWM_TRIM] + frac * span
         else:
-            p = row[M_PWM_MIN] + v / row[M_SCALE] * (row[M_PWM_MAX] - row[M_PWM_MIN])
+            p = row[PM_PWM_MIN] + v / row[PM_SCALE] * (row[PM_PWM_MAX] - row[PM_PWM_MIN])
         pwm[o.channel - 1] = int(math.floor(p + 0.5))
     return pwm

@@ -54,7 +54,7 @@ from copterlab.propulsion import esc_currents
 from copterlab.sensors import load_profile, new_measurements, new_sensor_state, pack_sensors
 from copterlab.sensors.kernels import sensors_init, sensors_step
 from copterlab.sensors.pack import (
-    S_RANGE,
+    SN_RANGE,
     SP_ON,
     Y_ACCEL,
     Y_GYRO,
@@ -63,15 +63,15 @@ from copterlab.sensors.pack import (
 from copterlab.sim.loop.stages import is_finite
 from copterlab.sitl.mapping import (
     KIND_SERVO,
-    M_CHANNEL,
-    M_HI,
-    M_KIND,
-    M_LO,
-    M_MID,
-    M_PWM_MAX,
-    M_PWM_MIN,
-    M_PWM_TRIM,
-    M_SCALE,
+    PM_CHANNEL,
+    PM_HI,
+    PM_KIND,
+    PM_LO,
+    PM_MID,
+    PM_PWM_MAX,
+    PM_PWM_MIN,
+    PM_PWM_TRIM,
+    PM_SCALE,
     OutputMap,
     default_map,
     pack_map,
@@ -173,22 +173,22 @@ def _restart(x: np.ndarray, x0: np.ndarray, SP: np.ndarray, ss: np.ndarray, y: n
 def _map_inputs(buf: np.ndarray, channels: int, M: np.ndarray, u: np.ndarray) -> None:
     """PWM → actuator inputs through the output table ``M`` (mapping.pack_map)."""
     for a in range(M.shape[0]):
-        ch = int(M[a, M_CHANNEL])
+        ch = int(M[a, PM_CHANNEL])
         p = float(pwm_at(buf, ch)) if ch < channels else 0.0
-        if int(M[a, M_KIND]) == KIND_SERVO:
+        if int(M[a, PM_KIND]) == KIND_SERVO:
             if p <= 0.0:  # not driven: hold the middle
-                u[a] = M[a, M_MID]
+                u[a] = M[a, PM_MID]
                 continue
-            trim = M[a, M_PWM_TRIM]
+            trim = M[a, PM_PWM_TRIM]
             if p >= trim:
-                frac = min((p - trim) / (M[a, M_PWM_MAX] - trim), 1.0)
+                frac = min((p - trim) / (M[a, PM_PWM_MAX] - trim), 1.0)
             else:
-                frac = max((p - trim) / (trim - M[a, M_PWM_MIN]), -1.0)
-            u[a] = min(max(M[a, M_MID] + frac * M[a, M_SCALE], M[a, M_LO]), M[a, M_HI])
+                frac = max((p - trim) / (trim - M[a, PM_PWM_MIN]), -1.0)
+            u[a] = min(max(M[a, PM_MID] + frac * M[a, PM_SCALE], M[a, PM_LO]), M[a, PM_HI])
         else:
-            lo = M[a, M_PWM_MIN]
-            d = (p - lo) / (M[a, M_PWM_MAX] - lo)
-            u[a] = min(max(d, 0.0), 1.0) * M[a, M_SCALE]
+            lo = M[a, PM_PWM_MIN]
+            d = (p - lo) / (M[a, PM_PWM_MAX] - lo)
+            u[a] = min(max(d, 0.0), 1.0) * M[a, PM_SCALE]
 
 
 @kernel
@@ -363,8 +363,8 @@ class SitlVehicle:
         nx, nu = airframe.n_states, airframe.n_inputs
         self._wmax = tuple(r.speed_max_rad_s for r in airframe.rotors)
         self.SP = self._pack(self.dt_max)  # validates the profile at the longest step
-        self.rangefinder = bool(self.SP[SP_ON + S_RANGE] > 0.0)
-        mid = [self.M[a, M_MID] for a in range(airframe.n_rotors, nu)]
+        self.rangefinder = bool(self.SP[SP_ON + SN_RANGE] > 0.0)
+        mid = [self.M[a, PM_MID] for a in range(airframe.n_rotors, nu)]
         self.x0 = (ground_state(airframe, mid) if start is None
                    else np.array(start, dtype=float))
         if self.x0.shape != (nx,):

@@ -179,21 +179,21 @@ def _sample_fields(nr: int) -> dict:
     from copterlab.sensors import pack as sp
 
     return {
-        "imu": (sp.S_IMU, sp.Y_IMU_NEW, sp.Y_IMU_T,
+        "imu": (sp.SN_IMU, sp.Y_IMU_NEW, sp.Y_IMU_T,
                 [("gyro_x_rad_s", sp.Y_GYRO), ("gyro_y_rad_s", sp.Y_GYRO + 1),
                  ("gyro_z_rad_s", sp.Y_GYRO + 2), ("accel_x_m_s2", sp.Y_ACCEL),
                  ("accel_y_m_s2", sp.Y_ACCEL + 1), ("accel_z_m_s2", sp.Y_ACCEL + 2)]),
-        "baro": (sp.S_BARO, sp.Y_BARO_NEW, sp.Y_BARO_T, [("height_m", sp.Y_BARO_H)]),
-        "gps": (sp.S_GPS, sp.Y_GPS_NEW, sp.Y_GPS_T,
+        "baro": (sp.SN_BARO, sp.Y_BARO_NEW, sp.Y_BARO_T, [("height_m", sp.Y_BARO_H)]),
+        "gps": (sp.SN_GPS, sp.Y_GPS_NEW, sp.Y_GPS_T,
                 [("pos_n_m", sp.Y_GPS_POS), ("pos_e_m", sp.Y_GPS_POS + 1),
                  ("pos_d_m", sp.Y_GPS_POS + 2), ("vel_n_m_s", sp.Y_GPS_VEL),
                  ("vel_e_m_s", sp.Y_GPS_VEL + 1), ("vel_d_m_s", sp.Y_GPS_VEL + 2),
                  ("fix", sp.Y_GPS_FIX)]),
-        "mag": (sp.S_MAG, sp.Y_MAG_NEW, sp.Y_MAG_T,
+        "mag": (sp.SN_MAG, sp.Y_MAG_NEW, sp.Y_MAG_T,
                 [("mag_x_t", sp.Y_MAG), ("mag_y_t", sp.Y_MAG + 1), ("mag_z_t", sp.Y_MAG + 2)]),
-        "rangefinder": (sp.S_RANGE, sp.Y_RANGE_NEW, sp.Y_RANGE_T,
+        "rangefinder": (sp.SN_RANGE, sp.Y_RANGE_NEW, sp.Y_RANGE_T,
                         [("range_m", sp.Y_RANGE), ("valid", sp.Y_RANGE_VALID)]),
-        "esc": (sp.S_ESC, sp.Y_ESC_NEW, sp.Y_ESC_T,
+        "esc": (sp.SN_ESC, sp.Y_ESC_NEW, sp.Y_ESC_T,
                 [(f"rotor{n + 1}_rad_s", sp.Y_ESC + n) for n in range(nr)]),
     }
 

@@ -72,9 +72,9 @@ from copterlab.missions.reference import landing_reference, reference_at
 from copterlab.missions.wind import W_CONST, WS_LAST, wind_is_steady, wind_step
 from copterlab.sensors.kernels import sensors_init, sensors_step
 from copterlab.sensors.pack import (
-    S_BARO,
-    S_GPS,
-    S_RANGE,
+    SN_BARO,
+    SN_GPS,
+    SN_RANGE,
     SP_NR,
     SP_ON,
     SS_BARO_DRIFT,
@@ -291,12 +291,12 @@ def init_sensing(B: np.ndarray, L: np.ndarray, SP: np.ndarray, EP: np.ndarray,
     for c in range(3):
         org[c] = 0.0
     if int(EP[EP_KIND]) != EST_TRUTH:
-        if SP[SP_ON + S_GPS] > 0.0:
+        if SP[SP_ON + SN_GPS] > 0.0:
             for c in range(3):
                 org[c] = ss[SS_GPS_WANDER + c]
-        if SP[SP_ON + S_BARO] > 0.0:
+        if SP[SP_ON + SN_BARO] > 0.0:
             org[2] = -ss[SS_BARO_DRIFT]
-        if SP[SP_ON + S_RANGE] > 0.0:
+        if SP[SP_ON + SN_RANGE] > 0.0:
             org[2] = 0.0
     xc = est[o_xc : o_xc + nx]
     for i in range(nx):
