@@ -340,3 +340,67 @@ def test_complementary_learns_the_baro_bias_while_the_range_is_valid():
             assert np.abs(XE[20_000:30_000, 2] - X[20_000:30_000, 2]).max() < 0.05
     assert max(on) < 0.2, on
     assert sum(on) < 0.3 * sum(off), (on, off)
+
+
+def _circle_truth(duration: float, dt: float, speed: float, radius: float):
+    """A coordinated level circle at constant speed, heading north throughout: the body's
+    z axis along the thrust, −(a − g e_d)/|a − g e_d|, tilted atan(v²/(r g)) toward the
+    centre. Returns (X, XD) in the plant layout (ω and ω̇ by central differences)."""
+    g = 9.80665
+    w = speed / radius
+
+    def rot(tt):
+        c, s = np.cos(w * tt), np.sin(w * tt)
+        f = np.stack([-radius * w * w * c, -radius * w * w * s, -g * np.ones_like(tt)], -1)
+        b3 = -f / np.linalg.norm(f, axis=-1, keepdims=True)
+        b1 = np.array([1.0, 0.0, 0.0]) - b3[:, :1] * b3
+        b1 /= np.linalg.norm(b1, axis=-1, keepdims=True)
+        b2 = np.cross(b3, b1)
+        return Rotation.from_matrix(np.stack([b1, b2, b3], -1))
+
+    def rates(tt, h=1e-5):
+        return (rot(tt - h).inv() * rot(tt + h)).as_rotvec() / (2 * h)
+
+    t = np.arange(round(duration / dt)) * dt
+    c, s = np.cos(w * t), np.sin(w * t)
+    X = np.zeros((t.size, 13))
+    X[:, 0:3] = np.stack([radius * c, radius * s, -5.0 * np.ones_like(t)], -1)
+    X[:, 3:6] = np.stack([-speed * s, speed * c, np.zeros_like(t)], -1)
+    q = rot(t).as_quat()
+    X[:, 6], X[:, 7:10] = q[:, 3], q[:, :3]
+    X[:, 10:13] = rates(t)
+    XD = np.zeros_like(X)
+    XD[:, 3:6] = np.stack([-radius * w * w * c, -radius * w * w * s, np.zeros_like(t)], -1)
+    XD[:, 10:13] = (rates(t + 1e-4) - rates(t - 1e-4)) / 2e-4
+    return X, XD
+
+
+@pytest.mark.parametrize("aided", [True, False])
+def test_complementary_levels_on_the_gps_acceleration(aided):
+    """A level circle at 4 m/s on 8 m (2 m/s² toward the centre: the thrust tilted
+    atan(2/9.81) = 11.5°) on `pixhawk`. Levelled on the raw accelerometer (the GPS aid off)
+    the Mahony filter takes the thrust for gravity and its tilt error tends to the full
+    11.5°; levelled on the specific force less the GPS-measured acceleration it stays
+    within a degree."""
+    X, XD = _circle_truth(40.0, DT, 4.0, 8.0)
+    tilt_true = math.degrees(math.atan2(2.0, 9.80665))
+    p = load_profile("pixhawk")
+    SP = pack_sensors(p, dt=DT, seed=3)
+    EP = pack_estimator("complementary", SP, p, cf_gps_aid_s=1.0 if aided else 0.0)
+    _, _, XE, _ = run_estimator(SP, EP, X, XD, X[0])
+    err = (rotation_of(XE[:, 6:10]).inv() * rotation_of(X[:, 6:10])).as_rotvec()
+    tilt_err = np.degrees(np.hypot(err[20_000:, 0], err[20_000:, 1]))
+    if aided:
+        assert np.sqrt(np.mean(tilt_err ** 2)) < 1.0
+    else:
+        assert np.median(tilt_err) == pytest.approx(tilt_true, rel=0.2)
+
+
+def test_complementary_position_crossover_from_the_gps_noise():
+    """ω = σ_v/σ_p, the least of σ_p² ωT/2 + σ_v² T/(2ω): the M8N's 0.042 m/s against
+    0.7 m gives 0.06 rad/s; RTK's 8.6 mm would give 4.9 rad/s, bounded to 2."""
+    from copterlab.estimation.layout import CF_W_XY_RANGE, cf_position_crossover
+
+    assert cf_position_crossover(load_profile("pixhawk")) == pytest.approx(0.042 / 0.7)
+    assert cf_position_crossover(load_profile("pixhawk-rtk")) == CF_W_XY_RANGE[1]
+    assert cf_position_crossover(None) == 0.5

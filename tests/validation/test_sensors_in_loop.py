@@ -239,3 +239,29 @@ def test_monte_carlo_over_sensor_seeds_gives_the_same_rows_on_both_backends():
     assert batch[0]["metric.hover_altitude_error_max"] != \
         batch[1]["metric.hover_altitude_error_max"]
     assert sensor_seed_of(batch[0]["wind_seed"]) != batch[0]["wind_seed"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("board", ["pixhawk", "pixhawk-lidar", "pixhawk-rtk"])
+@pytest.mark.parametrize("mission", ["hover", "path", "circle"])
+def test_the_complementary_filter_flies_every_seed_mission_a_gps_board_flies(
+        tricopter, board, mission):
+    """Both estimators fly (issue 32): each seed mission the EKF completes on a GPS board
+    completes with ``--estimator complementary`` too: no guard stop, the tilt within the
+    mission's limit, the attitude estimate within a degree and a half (rms) of the truth.
+    Before the filter levelled on the GPS-measured acceleration, `hover` and `path`
+    crashed on `pixhawk` (docs/sensors.md)."""
+    from copterlab.sim.flights.flight import fly_mission
+
+    f = fly_mission(tricopter, load_mission(mission), sensors=board,
+                    estimator="complementary", sensor_seed=1)
+    req = {r.name: r for r in f.requirements}
+    assert f.result.status == "completed"
+    assert req["max_tilt"].passed
+    if "mission_completed" in req:
+        assert req["mission_completed"].passed
+    c = f.result.columns()
+    k = c["time_s"] > 5.0
+    for axis in ("roll_rad", "pitch_rad"):
+        e = c["est_" + axis][k] - c[axis][k]
+        assert math.degrees(float(np.sqrt(np.mean(e ** 2)))) < 1.5

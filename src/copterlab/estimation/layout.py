@@ -87,7 +87,9 @@ EP_P0 = 30  # 5: initial σ of position, velocity, attitude, gyro bias, accel bi
 EP_GATE = 35  # N_MG: χ² gates
 EP_GM = EP_GATE + N_MG  # 5: Gauss–Markov σ of the baro drift, GPS wander h, v; their τ (s)
 EP_CF_TAU_B = EP_GM + 5  # complementary: time constant of the baro-bias estimate, s (0: off)
-EP_SIZE = EP_GM + 6
+EP_CF_GPS_AID = EP_GM + 6  # complementary: GPS-aided levelling while its last fix is younger, s
+EP_CF_W_V = EP_GM + 7  # complementary: crossover of the horizontal GPS-velocity correction, rad/s
+EP_SIZE = EP_GM + 8
 
 # --- eo -------------------------------------------------------------------------------
 EO_SD = 0  # N_ERR
@@ -111,7 +113,17 @@ CF_LAST_T = 16  # 3: time of the last correction per axis
 CF_BB = 19  # the baro's bias (m, reads high), learnt while the rangefinder is valid
 CF_RNG_OK = 20  # 1 while the rangefinder's last sample was valid
 CF_BARO_T = 21  # time of the last baro sample
-CF_SIZE = 22
+CF_GPS_V = 22  # 3: the last GPS velocity (NED, m/s)
+CF_GPS_VT = 25  # its time of validity (0: none yet)
+CF_S = 26  # 3: ∫ R̂ f dt, the estimated world specific force integrated (NED, m/s)
+CF_S_P = 29  # 3: CF_S at the last GPS velocity's time of validity
+CF_E_W = 32  # 3: the GPS-aided levelling error (world, rad), held between fixes
+CF_HIST_N = 35  # samples in the history
+CF_HIST_HEAD = 36  # the newest sample's index
+CF_HIST = 37  # CF_HIST_LEN × CF_HIST_STRIDE: a ring of (t, p_n, p_e, CF_S, v_n, v_e) per IMU sample
+CF_HIST_STRIDE = 8
+CF_HIST_LEN = 256  # IMU samples of history (0.256 s at 1 kHz: longer than any GPS latency)
+CF_SIZE = CF_HIST + CF_HIST_STRIDE * CF_HIST_LEN
 
 # --- es: EKF --------------------------------------------------------------------------
 KS_NOM = 0  # N_NOM: p, v, q, b_g, b_a, b_h, w (the horizon)
@@ -145,12 +157,31 @@ ES_SIZE = max(CF_SIZE, KS_SIZE)
 CHI2_9999 = {1: 15.137, 3: 21.108}  # χ² quantile 0.9999 (scipy.stats.chi2.ppf)
 
 
+CF_W_XY_RANGE = (0.05, 2.0)  # rad/s: the horizontal crossover's bounds
+
+
+def cf_position_crossover(profile: SensorProfile | None) -> float:
+    """The complementary filter's horizontal position crossover for the GPS of
+    ``profile`` (rad/s): ω = σ_v/σ_p, its white velocity and position noise. With the
+    velocity fused, the position estimate's error variance is about σ_p² ωT/2 from the
+    position noise plus σ_v² T/(2ω) from the velocity noise (T the GPS period); their
+    sum is least at ω = σ_v/σ_p. Bounded to CF_W_XY_RANGE (the lower bound keeps the GPS
+    wander's slow drift followed, the upper one stays well below the GPS rate); 0.5
+    without a GPS or its noise."""
+    g = profile.gps if profile is not None else None
+    if g is None or g.pos_noise_m[0] <= 0.0 or g.vel_noise_m_s[0] <= 0.0:
+        return 0.5
+    lo, hi = CF_W_XY_RANGE
+    return min(hi, max(lo, g.vel_noise_m_s[0] / g.pos_noise_m[0]))
+
+
 def pack_estimator(kind: str, SP: np.ndarray, profile: SensorProfile | None = None, *,
                    ekf_rate_hz: float = 100.0, init_sigma: tuple[float, ...] = (
                        5.0, 1.0, math.radians(10.0), math.radians(0.5), 0.2),
                    cf_kp: float = 1.0, cf_ki: float = 0.05, cf_kmag: float = 0.5,
                    cf_acc_gate: float = 0.2, cf_w_height: float = 1.0,
-                   cf_w_xy: float = 0.5, cf_tau_baro: float = 5.0,
+                   cf_w_xy: float | None = None, cf_tau_baro: float = 5.0,
+                   cf_gps_aid_s: float = 1.0, cf_w_vel: float = 1.0,
                    gps_sigma_floor: tuple[float, float] = (0.5, 0.3),
                    heading_sigma_floor: float = 0.3) -> np.ndarray:
     """Pack estimator ``kind`` ('truth', 'complementary', 'ekf') for the sensor suite
@@ -166,7 +197,13 @@ def pack_estimator(kind: str, SP: np.ndarray, profile: SensorProfile | None = No
     heading's dip coupling. ``cf_tau_baro`` (s): the complementary filter's baro-bias
     estimate, the baro's height less the range-corrected estimate low-passed with this
     time constant while the rangefinder is valid, taken off the baro when it is not (0:
-    none)."""
+    none). ``cf_gps_aid_s`` (s): the complementary filter levels on the specific force
+    less the vehicle's GPS-measured acceleration while its last GPS velocity is younger
+    than this (0: always on the raw accelerometer, as without a GPS). ``cf_w_vel``
+    (rad/s): the horizontal velocity and accelerometer bias follow the GPS velocity with
+    this crossover (a second-order loop, ζ 0.7; 0: the GPS velocity unused).
+    ``cf_w_xy`` (rad/s): the horizontal position filter's crossover; None: from the GPS's
+    noise (:func:`cf_position_crossover`)."""
     if kind not in KINDS:
         raise InputError(f"--estimator: unknown estimator {kind!r} (one of "
                          f"{', '.join(KINDS)})")
@@ -187,8 +224,10 @@ def pack_estimator(kind: str, SP: np.ndarray, profile: SensorProfile | None = No
     EP[EP_CF_KMAG] = cf_kmag
     EP[EP_CF_ACC_GATE] = cf_acc_gate
     EP[EP_CF_W_H] = cf_w_height
-    EP[EP_CF_W_XY] = cf_w_xy
+    EP[EP_CF_W_XY] = cf_position_crossover(profile) if cf_w_xy is None else cf_w_xy
     EP[EP_CF_TAU_B] = cf_tau_baro
+    EP[EP_CF_GPS_AID] = cf_gps_aid_s
+    EP[EP_CF_W_V] = cf_w_vel
     every = max(1, round(f_imu / ekf_rate_hz))
     EP[EP_EKF_EVERY] = every
     T_f = every / f_imu
