@@ -16,7 +16,7 @@ from gymnasium.vector.utils import batch_space
 import copterlab.envs
 import copterlab.envs.fleet
 import copterlab.envs.task
-from copterlab.dynamics import P_MASS
+from copterlab.dynamics import P_MASS, P_WIND
 from copterlab.envs.evaluate import attitude_pd_policy, evaluation_env, fly_policy
 from copterlab.envs.single import CopterEnv
 from copterlab.envs.task import GUARD_PENALTY, TOUCHDOWN_BONUS
@@ -359,6 +359,26 @@ def test_randomised_mass_is_drawn_as_a_spec_and_flown():
     heavy = [v for m, v in sinks if m > m0]
     light = [v for m, v in sinks if m < m0]
     assert heavy and light and min(heavy) > 0.0 > max(light)  # heavier sinks, lighter climbs
+
+
+def test_randomised_inertia_and_capacity_are_the_packers_values():
+    """An episode's randomised inertia term and pack capacity (mAh) leave the vehicle's
+    packed plant as pack_params packs the airframe with the drawn values: the inverse
+    inertia by pack_params' own np.linalg.inv, the capacity in coulombs (no reset is
+    flown: nothing compiles)."""
+    from copterlab.control.config import load_gains
+    from copterlab.dynamics import pack_params
+    from copterlab.sim.loop.paths import apply_parameters
+
+    spec = {"inertia_kg_m2.0.0": "±20%", "propulsion.battery.capacity_mah": "±10%"}
+    env = CopterEnv("hover", action="rates", randomize=spec)
+    af = env.task.airframe
+    for seed in range(3):
+        env.reset(seed=seed)
+        drawn = dict(zip(spec, env.fleet.values[0], strict=True))
+        varied, _ = apply_parameters(af, load_gains(af), drawn)
+        want = pack_params(varied, wind_ned_m_s=tuple(env.fleet.P[0, P_WIND:P_WIND + 3]))
+        assert np.array_equal(env.fleet.P[0], want), seed
 
 
 # --- bad input -----------------------------------------------------------------------------

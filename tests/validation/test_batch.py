@@ -180,6 +180,40 @@ def test_hold_reference_batch_equals_simulate_closed_loop(tri):
         assert np.array_equal(r.x_end[i], single.states[-1])
 
 
+def test_a_varied_inertia_vehicle_equals_the_varied_airframe_flown_alone(tri):
+    """A vehicle whose inertia the batch varies flies bit for bit as the airframe with
+    that inertia flown alone (its plant packed by pack_params, the nominal controller and
+    start, as a batch flies it): the batch's inverse inertia is pack_params' own
+    (np.linalg.inv at plan time), not a second inversion in the kernel."""
+    from copterlab.control.cascade import REF_SIZE
+    from copterlab.control.config import load_gains
+    from copterlab.control.registry import build_controller
+    from copterlab.sim.loop.closed_loop import simulate_closed_loop
+    from copterlab.sim.loop.layout import GuardLimits
+    from copterlab.sim.loop.paths import apply_parameters
+    from copterlab.trim import hover_trim
+
+    inertia = tri.mass.inertia_kg_m2
+    assert inertia[0][2] != 0.0  # off-diagonal terms: the inverse is a full 3×3
+    # (each a physical tensor: the airframe flown alone passes the triangle inequality)
+    ov = {"inertia_kg_m2.0.0": inertia[0][0] * np.array([0.9, 1.0, 1.15]),
+          "inertia_kg_m2.2.2": inertia[2][2] * np.array([1.1, 0.95, 1.0])}
+    ref = np.zeros(REF_SIZE)
+    ref[0], ref[1], ref[2], ref[9] = 0.6, -0.4, -1.5, 0.5  # a move and a yaw: rotation
+    Rp = hold_reference(ref)
+    res = simulate_batch(tri, Rp, n=3, duration_s=1.0, overrides=ov)
+    assert len({tuple(x) for x in res.x_end}) == 3  # the inertia acts
+    ctrl = build_controller(tri, "pid")
+    trim = hover_trim(tri)
+    gains = load_gains(tri)
+    for i in range(3):
+        alone, _ = apply_parameters(tri, gains, {k: v[i] for k, v in ov.items()})
+        single = simulate_closed_loop(alone, Rp, 1.0, controller=ctrl,
+                                      x0=trim.state(altitude_m=1.0), u0=trim.inputs,
+                                      guards=GuardLimits(), log_every=100)
+        assert np.array_equal(res.x_end[i], single.states[-1]), i
+
+
 def test_summary_only_batch_of_100k_fits_in_1gb(tri):
     n = 100_000
     rng = np.random.default_rng(1)

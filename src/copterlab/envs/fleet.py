@@ -54,7 +54,6 @@ from copterlab.sim.loop.stages import (
     sensing_parts,
 )
 from copterlab.sim.studies.sweep import draw_spec
-from copterlab.units import mah_to_coulomb
 
 # Below this many vehicles an agent step (tens of µs a vehicle) is too short for the
 # threads' start and join: measured on this project's 2-core machine under load, 1
@@ -148,7 +147,8 @@ class Fleet:
         self._servo_mid, self._servo_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         # the loop's compile-time options, for whatever an episode draws (one compiled
         # version a task: not recompiled when a draw changes the wind)
-        self._loop_options = patched_loop_options(s.C, s.W, s.Q, task.ov_tgt, task.ov_idx)
+        self._loop_options = patched_loop_options(s.C, s.W, s.Q, task.overrides.tgt,
+                                                  task.overrides.idx)
 
     # --- episodes ---------------------------------------------------------------------
     def reset_vehicle(self, i: int, rng: np.random.Generator) -> None:
@@ -164,11 +164,10 @@ class Fleet:
         self.W[i] = s.W
         x0 = s.x0.copy()
         if draws:
-            vals = np.array(draws, dtype=float).reshape(-1, 1)
-            if t.capacity_col >= 0:
-                vals[t.capacity_col] = mah_to_coulomb(vals[t.capacity_col])
-            patch_vehicle(0, self.P[i], self.C[i], self.W[i], x0, t.ov_tgt, t.ov_idx,
-                          t.ov_op, t.ov_col, vals, t.fix_inertia)
+            ov = t.overrides
+            vals = ov.slot_values(np.array(draws, dtype=float).reshape(-1, 1))
+            patch_vehicle(0, self.P[i], self.C[i], self.W[i], x0, ov.tgt, ov.idx, ov.op,
+                          ov.col, vals)
         self.W[i, W_SEED] = wind_seed
         self.Pw[i] = self.P[i]
         init_bundle(self.B[i], self.L, x0, s.u0, s.cs0)

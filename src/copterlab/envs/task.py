@@ -48,6 +48,7 @@ from copterlab.frames import quat_to_rotmat_scalar
 from copterlab.integrate import DEFAULT_DT
 from copterlab.jit import kernel
 from copterlab.sim.flights.flight import MissionRun, mission_run
+from copterlab.sim.loop.batch_patch import OverrideTable, override_table
 from copterlab.sim.loop.closed_loop import resting_altitude
 from copterlab.sim.loop.layout import GuardLimits
 from copterlab.sim.loop.paths import OP_ADD, OP_SCALE, TGT_C, TGT_P, TGT_W, patch_table
@@ -94,12 +95,7 @@ class Task:
     ground_alt_m: float
     touchdown_max_m_s: float | None
     randomize: tuple[tuple[str, tuple[str, float, float], float], ...]  # name, SPEC, base
-    ov_tgt: np.ndarray  # the patch table of the randomised names (copterlab.sim.loop.batch)
-    ov_idx: np.ndarray
-    ov_op: np.ndarray
-    ov_col: np.ndarray
-    fix_inertia: bool
-    capacity_col: int  # the column given in mAh (patched in coulombs), -1 none
+    overrides: OverrideTable  # what the randomised names write (copterlab.sim.loop.batch_patch)
 
     @property
     def n_obs(self) -> int:
@@ -222,16 +218,16 @@ def _randomize(randomize, af: Airframe, run: MissionRun) -> tuple:
     paths = parameter_paths(af)
     s = run.setup
     arrays = {TGT_P: s.P, TGT_C: s.C, TGT_W: s.W}
-    entries, tgt, idx, op, col = [], [], [], [], []
-    for c, (name, spec) in enumerate(randomize.items()):
+    entries = []
+    for name, spec in randomize.items():
         if name not in table:
             close = difflib.get_close_matches(str(name), list(table), n=3, cutoff=0.5)
             hint = f" (did you mean {', '.join(close)}?)" if close else ""
             raise InputError(f"randomize: unknown parameter {name!r} for {af.name}{hint}; "
                              "see copterlab.sim.loop.batch_patch.override_names")
         parsed = parse_spec(spec, repr(name), option="randomize")
-        ents, rule = table[name]
-        t0, k0, o0 = ents[0]
+        rule = table[name].rule
+        t0, k0, o0 = table[name].entries[0]
         if name in paths:
             base = paths[name]
         elif o0 == OP_SCALE:
@@ -247,17 +243,7 @@ def _randomize(randomize, af: Airframe, run: MissionRun) -> tuple:
                              f"{'<= 0' if rule == 'positive' else '< 0'} (nominal {base:g}); "
                              "use ±P% or a bounded uniform(a,b)")
         entries.append((str(name), parsed, base))
-        for t, k, o in ents:
-            tgt.append(t)
-            idx.append(k)
-            op.append(o)
-            col.append(c)
-    names = [e[0] for e in entries]
-    return (tuple(entries), np.array(tgt, dtype=np.int64), np.array(idx, dtype=np.int64),
-            np.array(op, dtype=np.int64), np.array(col, dtype=np.int64),
-            any(n.startswith("inertia_kg_m2.") for n in names),
-            names.index("propulsion.battery.capacity_mah")
-            if "propulsion.battery.capacity_mah" in names else -1)
+    return tuple(entries), override_table(af, [e[0] for e in entries], table=table)
 
 
 def _action_table(af: Airframe, action: str, gains, u_trim: np.ndarray) -> tuple:
@@ -351,8 +337,7 @@ def make_task(task: str, *, airframe="tricopter", sensors: str = "ideal", wind=N
                 obs_names=observation_names(af, action),
                 ground_alt_m=resting_altitude(af),
                 touchdown_max_m_s=None if land is None else land.max_touchdown_m_s,
-                randomize=rnd[0], ov_tgt=rnd[1], ov_idx=rnd[2], ov_op=rnd[3], ov_col=rnd[4],
-                fix_inertia=rnd[5], capacity_col=rnd[6])
+                randomize=rnd[0], overrides=rnd[1])
 
 
 def mission_episode_s(run: MissionRun) -> float:

@@ -18,7 +18,7 @@ vehicle otherwise stays the nominal one):
 ==================================  ==================================================
 ``mass_kg``                         vehicle mass (kg)
 ``inertia_kg_m2.0.0`` / ``1.1`` /   diagonal of the inertia about the CoM (kg·m²);
-``2.2``                             off-diagonal terms kept, inverse recomputed
+``2.2``                             off-diagonal terms kept, inverse as pack_params
 ``thrust_coeff_scale``              factor on every rotor's thrust coefficient k
 ``torque_coeff_scale``              factor on every rotor's drag-torque coefficient b
 ``rotors.<i>.thrust_coeff``         rotor i's k (N·s², rotors from 1)
@@ -94,7 +94,7 @@ from copterlab.units import coulomb_to_mah
 
 @salted
 @njit(cache=True)
-def _fly_vehicle(i, A, n_steps, log_every, fix_inertia, SP, EP, ctrl, gusts, metrics):
+def _fly_vehicle(i, A, n_steps, log_every, SP, EP, ctrl, gusts, metrics):
     """Vehicle ``i`` of the batch ``A`` (:class:`copterlab.sim.loop.loopargs.BatchArgs`): its
     own copies of every array (nothing written is shared between threads), patched, set
     up by the same init kernels as a single run and flown by the same stages
@@ -109,8 +109,7 @@ def _fly_vehicle(i, A, n_steps, log_every, fix_inertia, SP, EP, ctrl, gusts, met
     Ci = _col(A.C, i)
     Wi = _col(A.W, i)
     x = _col(A.x0, i)
-    patch_vehicle(i, Pi, Ci, Wi, x, A.ov_tgt, A.ov_idx, A.ov_op, A.ov_col, A.ov_val,
-                  fix_inertia)
+    patch_vehicle(i, Pi, Ci, Wi, x, A.ov_tgt, A.ov_idx, A.ov_op, A.ov_col, A.ov_val)
     Qi = _col(A.Q, i)
     Ei = _col(A.E, i)
     Rpi = _col(A.Rp, i)
@@ -160,8 +159,8 @@ def _fly_vehicle(i, A, n_steps, log_every, fix_inertia, SP, EP, ctrl, gusts, met
 
 @salted
 @njit(cache=True, parallel=True)
-def batch_kernel(A, n_steps, log_every, fix_inertia, SP=None, EP=None, ctrl=None,
-                 gusts=None, metrics=None):
+def batch_kernel(A, n_steps, log_every, SP=None, EP=None, ctrl=None, gusts=None,
+                 metrics=None):
     """Every vehicle of the batch ``A`` (:class:`copterlab.sim.loop.loopargs.BatchArgs`,
     :func:`batch_args`), in parallel over the cores (``ctrl``/``gusts``/
     ``metrics``: :func:`plan_loop_options`)."""
@@ -169,8 +168,7 @@ def batch_kernel(A, n_steps, log_every, fix_inertia, SP=None, EP=None, ctrl=None
     for i in prange(n):
         # the vehicle index as int64 whatever type the parallel loop gives it (one
         # compiled version of patch_vehicle: the single run's vehicle_arrays passes int64)
-        _fly_vehicle(np.int64(i), A, n_steps, log_every, fix_inertia, SP, EP, ctrl, gusts,
-                     metrics)
+        _fly_vehicle(np.int64(i), A, n_steps, log_every, SP, EP, ctrl, gusts, metrics)
 
 
 @dataclass
@@ -357,7 +355,7 @@ def run_plan(plan: BatchPlan, *, threads: int | None = None,
     try:
         t0 = time.perf_counter()
         batch_kernel(batch_args(plan, B_all, X_log, T_log, REF_log, n_logged),
-                     plan.n_steps, plan.log_every, plan.fix_inertia, plan.SP, plan.EP,
+                     plan.n_steps, plan.log_every, plan.SP, plan.EP,
                      **plan_loop_options(plan))
         wall = time.perf_counter() - t0
         used = numba.get_num_threads()

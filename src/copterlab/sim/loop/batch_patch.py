@@ -1,24 +1,44 @@
-"""Vehicle patching of a batch (layer 8): each vehicle's override values written into
-its copies of the packed arrays (:func:`patch_vehicle`, compiled, called by the batch
-kernel and by the fleets of :mod:`copterlab.envs.fleet`), the names a batch accepts
-(:func:`override_names`, the table of :func:`copterlab.sim.loop.paths.patch_table`) and the
+"""Vehicle patching of a batch (layer 8): what a set of override names writes
+(:func:`override_table`, read from :func:`copterlab.sim.loop.paths.patch_table`), each
+vehicle's slot values (:meth:`OverrideTable.slot_values`, in Python, before anything
+is flown), their writing into a vehicle's copies of the packed arrays
+(:func:`patch_vehicle`, compiled, called by the batch kernel and by the fleets of
+:mod:`copterlab.envs.fleet`), the names a batch accepts (:func:`override_names`) and the
 compile-time loop options the patched vehicles need (:func:`patched_loop_options`).
+
+One packer: a slot holds what :func:`copterlab.dynamics.pack_params` (or the cascade's
+packer) would write there for the varied airframe. The overrides are the packer's own
+inputs in its own slots, converted by its own conversions; the one slot a patch
+derives, the inverse inertia, is computed here per vehicle at plan time with
+``np.linalg.inv``, as ``pack_params`` computes it (a test holds the two equal bit for
+bit), and handed to the kernel as nine more override rows: :func:`patch_vehicle` only
+writes values, it computes nothing the packer computes.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from copterlab.airframe.model import Airframe
 from copterlab.control.registry import CONTROLLERS, kind_code
-from copterlab.dynamics import (
-    P_INERTIA,
-    P_INERTIA_INV,
-)
+from copterlab.dynamics import P_INERTIA_INV
+from copterlab.errors import InputError
 from copterlab.missions.wind import W_GUST_DUR, W_SIGMA_H, W_SIGMA_V
-from copterlab.sim.loop.paths import OP_SCALE, OP_SET, TGT_C, TGT_P, TGT_W, patch_table
+from copterlab.sim.loop.paths import (
+    OP_SCALE,
+    OP_SET,
+    TGT_C,
+    TGT_P,
+    TGT_W,
+    Patch,
+    patch_table,
+)
 from copterlab.sim.loop.stages import loop_options
+
+INERTIA_DIAGONAL = tuple(f"inertia_kg_m2.{k}.{k}" for k in range(3))
 
 
 def override_names(airframe: Airframe, controller: str = "pid") -> list[str]:
@@ -26,13 +46,93 @@ def override_names(airframe: Airframe, controller: str = "pid") -> list[str]:
     return list(patch_table(airframe, controller))
 
 
+@dataclass(frozen=True)
+class OverrideTable:
+    """What the override ``names`` write, one entry per slot: entry ``e`` writes row
+    ``col[e]`` of the slot values into slot ``idx[e]`` of target ``tgt[e]`` (``TGT_*`` of
+    :mod:`copterlab.sim.loop.paths`) by ``op[e]`` (``OP_*``). Rows ``0 … len(names) − 1``
+    are the names' values in the slots' units; when a name sets an inertia term, nine
+    more rows hold each vehicle's inverse inertia (``inertia``: the nominal tensor the
+    terms replace entries of)."""
+
+    names: tuple[str, ...]
+    patches: tuple[Patch, ...]
+    tgt: np.ndarray
+    idx: np.ndarray
+    op: np.ndarray
+    col: np.ndarray
+    inertia: np.ndarray | None = None
+
+    @property
+    def n_rows(self) -> int:
+        """Rows of slot values a vehicle has (:meth:`slot_values`)."""
+        return len(self.names) + (9 if self.inertia is not None else 0)
+
+    def inertias(self, values: list[np.ndarray] | np.ndarray) -> np.ndarray | None:
+        """Each vehicle's inertia tensor ((n, 3, 3)) with ``values`` (a row per name,
+        the user's units) set; None when no name sets one."""
+        if self.inertia is None:
+            return None
+        n = len(values[0])
+        I = np.broadcast_to(self.inertia, (n, 3, 3)).copy()
+        for k, d in enumerate(INERTIA_DIAGONAL):
+            if d in self.names:
+                I[:, k, k] = values[self.names.index(d)]
+        return I
+
+    def slot_values(self, values: list[np.ndarray] | np.ndarray) -> np.ndarray:
+        """The slot values ((n_rows, n)) of the vehicles whose override values are
+        ``values`` (a row per name, length n, the user's units): each converted as the
+        packer converts it, then the inverse inertia, ``np.linalg.inv`` of each
+        vehicle's tensor (:func:`copterlab.dynamics.pack_params`' own inversion)."""
+        n = len(values[0]) if len(values) else 0
+        out = np.empty((self.n_rows, n))
+        for c, p in enumerate(self.patches):
+            v = np.asarray(values[c], dtype=float)
+            out[c] = v if p.to_slot is None else p.to_slot(v)
+        I = self.inertias(values)
+        if I is not None:
+            out[len(self.names):] = np.linalg.inv(I).reshape(n, 9).T
+        return out
+
+
+def override_table(airframe: Airframe, names, controller: str = "pid",
+                   table: dict[str, Patch] | None = None) -> OverrideTable:
+    """The :class:`OverrideTable` of the override ``names`` (keys of ``table``, default
+    :func:`copterlab.sim.loop.paths.patch_table` of ``airframe`` and ``controller``)."""
+    table = patch_table(airframe, controller) if table is None else table
+    names = tuple(str(n) for n in names)
+    tgt, idx, op, col = [], [], [], []
+    for c, name in enumerate(names):
+        if name not in table:
+            raise InputError(f"overrides: unknown name {name!r} for {airframe.name}")
+        for t, k, o in table[name].entries:
+            tgt.append(t)
+            idx.append(k)
+            op.append(o)
+            col.append(c)
+    inertia = None
+    if any(d in names for d in INERTIA_DIAGONAL):
+        inertia = np.array(airframe.mass.inertia_kg_m2, dtype=float)
+        for j in range(9):
+            tgt.append(TGT_P)
+            idx.append(P_INERTIA_INV + j)
+            op.append(OP_SET)
+            col.append(len(names) + j)
+    return OverrideTable(names=names, patches=tuple(table[n] for n in names),
+                         tgt=np.array(tgt, dtype=np.int64), idx=np.array(idx, dtype=np.int64),
+                         op=np.array(op, dtype=np.int64), col=np.array(col, dtype=np.int64),
+                         inertia=inertia)
+
+
 @njit(cache=True)
 def patch_vehicle(i: int, P: np.ndarray, C: np.ndarray, W: np.ndarray, x0: np.ndarray,
                   ov_tgt: np.ndarray, ov_idx: np.ndarray, ov_op: np.ndarray,
-                  ov_col: np.ndarray, ov_val: np.ndarray, fix_inertia: bool) -> None:
-    """Apply vehicle ``i``'s override values (column ``ov_col[e]`` of ``ov_val``) to its
-    copies of the packed arrays, in place; with ``fix_inertia`` recompute the inverse
-    inertia from the (patched) inertia."""
+                  ov_col: np.ndarray, ov_val: np.ndarray) -> None:
+    """Write vehicle ``i``'s slot values (column ``i`` of ``ov_val``, row ``ov_col[e]`` for
+    entry ``e``; :meth:`OverrideTable.slot_values`) into its copies of the packed
+    arrays, in place. It computes nothing: every derived value (the inverse inertia)
+    is a row of its own."""
     for e in range(ov_tgt.shape[0]):
         v = ov_val[ov_col[e], i]
         t = ov_tgt[e]
@@ -52,26 +152,6 @@ def patch_vehicle(i: int, P: np.ndarray, C: np.ndarray, W: np.ndarray, x0: np.nd
             arr[k] = arr[k] * v
         else:
             arr[k] = arr[k] + v
-    if fix_inertia:
-        # inverse of the symmetric 3×3 inertia by cofactors
-        a = P_INERTIA
-        i00, i01, i02 = P[a], P[a + 1], P[a + 2]
-        i10, i11, i12 = P[a + 3], P[a + 4], P[a + 5]
-        i20, i21, i22 = P[a + 6], P[a + 7], P[a + 8]
-        c00 = i11 * i22 - i12 * i21
-        c01 = i12 * i20 - i10 * i22
-        c02 = i10 * i21 - i11 * i20
-        det = i00 * c00 + i01 * c01 + i02 * c02
-        b = P_INERTIA_INV
-        P[b] = c00 / det
-        P[b + 1] = (i02 * i21 - i01 * i22) / det
-        P[b + 2] = (i01 * i12 - i02 * i11) / det
-        P[b + 3] = c01 / det
-        P[b + 4] = (i00 * i22 - i02 * i20) / det
-        P[b + 5] = (i02 * i10 - i00 * i12) / det
-        P[b + 6] = c02 / det
-        P[b + 7] = (i01 * i20 - i00 * i21) / det
-        P[b + 8] = (i00 * i11 - i01 * i10) / det
 
 
 @njit(cache=True)

@@ -16,11 +16,16 @@ from copterlab.airframe.model import IDX_POS, Airframe
 from copterlab.control.registry import check_controller
 from copterlab.errors import InputError
 from copterlab.integrate import DEFAULT_DT
-from copterlab.sim.loop.batch_patch import _col, patch_vehicle, patched_loop_options
-from copterlab.sim.loop.closed_loop import LoopSetup
+from copterlab.sim.loop.batch_patch import (
+    OverrideTable,
+    _col,
+    override_table,
+    patch_vehicle,
+    patched_loop_options,
+)
+from copterlab.sim.loop.closed_loop import LoopArrays, LoopSetup
 from copterlab.sim.loop.layout import (
     L_TOTAL,
-    Q_DT,
     GuardLimits,
     bundle_layout,
     loop_config,
@@ -29,30 +34,20 @@ from copterlab.sim.loop.layout import (
 )
 from copterlab.sim.loop.paths import patch_table
 from copterlab.sim.loop.start import ground_start_state, mission_events
-from copterlab.units import mah_to_coulomb
 
 
-@dataclass
-class BatchPlan:
+@dataclass(frozen=True, kw_only=True)
+class BatchPlan(LoopArrays):
     """Everything a batch needs, validated, before anything is compiled or flown: the
-    base packed arrays as ``[slot, vehicle]`` arrays (one column: shared by every
-    vehicle; :mod:`copterlab.sim.loop.layout`) and the override table (``ov_val`` is
-    (n_columns, n))."""
+    base packed arrays (:class:`LoopArrays`) as ``[slot, vehicle]`` arrays (one column:
+    shared by every vehicle; ``SP`` one column a vehicle, its sensor seed; ``cs0``, ``G``
+    and ``L`` one vehicle's, shared) and the override table
+    (:class:`copterlab.sim.loop.batch_patch.OverrideTable`'s; ``ov_val`` is its slot
+    values, (n_rows, n))."""
 
     airframe: Airframe
     n: int
     names: tuple[str, ...]
-    L: np.ndarray
-    Q: np.ndarray
-    x0: np.ndarray
-    u0: np.ndarray
-    cs0: np.ndarray
-    P: np.ndarray
-    C: np.ndarray
-    Rp: np.ndarray
-    E: np.ndarray
-    W: np.ndarray
-    G: np.ndarray
     n_steps: int
     log_every: int
     n_log: int
@@ -61,15 +56,7 @@ class BatchPlan:
     ov_op: np.ndarray
     ov_col: np.ndarray
     ov_val: np.ndarray
-    fix_inertia: bool
     info: dict = field(default_factory=dict)
-    SP: np.ndarray | None = None  # [slot, vehicle] sensor suites (None: ideal, the truth)
-    EP: np.ndarray | None = None  # [slot, 1] the estimator
-
-    @property
-    def dt(self) -> float:
-        """The physics step (s)."""
-        return float(self.Q[Q_DT, 0])
 
     @property
     def nbytes(self) -> int:
@@ -125,9 +112,9 @@ def _check_values(name: str, v: np.ndarray, rule: str) -> None:
 
 
 def _validate(airframe: Airframe, n: object, overrides: dict | None, controller: str
-              ) -> tuple[int, list[str], list[np.ndarray], dict]:
+              ) -> tuple[int, list[np.ndarray], OverrideTable]:
     """Check n and the overrides (names, shapes, values) before anything is compiled or
-    allocated; returns n, the names, the value arrays and the entry table."""
+    allocated; returns n, the value arrays and the names' override table."""
     if isinstance(n, bool) or not isinstance(n, int | np.integer):
         raise InputError(f"n: must be a whole number of vehicles, got {n!r}")
     n = int(n)
@@ -156,16 +143,12 @@ def _validate(airframe: Airframe, n: object, overrides: dict | None, controller:
         if v.ndim != 1 or v.shape[0] != n:
             raise InputError(f"overrides[{name!r}]: needs one value per vehicle (length {n}), "
                              f"got shape {v.shape}")
-        _check_values(name, v, table[name][1])
+        _check_values(name, v, table[name].rule)
         names.append(str(name))
         values.append(v)
-    diag = [f"inertia_kg_m2.{k}.{k}" for k in range(3)]
-    if any(d in names for d in diag):
-        inertia = np.array(airframe.mass.inertia_kg_m2, dtype=float)
-        I = np.broadcast_to(inertia, (n, 3, 3)).copy()
-        for k, d in enumerate(diag):
-            if d in names:
-                I[:, k, k] = values[names.index(d)]
+    ov = override_table(airframe, names, table=table)
+    I = ov.inertias(values)
+    if I is not None:
         m1 = I[:, 0, 0]
         m2 = m1 * I[:, 1, 1] - I[:, 0, 1] * I[:, 1, 0]
         m3 = np.linalg.det(I)
@@ -173,7 +156,7 @@ def _validate(airframe: Airframe, n: object, overrides: dict | None, controller:
         if bad.size:
             raise InputError(f"overrides: the inertia of vehicle {int(bad[0])} is not positive "
                              "definite")
-    return n, names, values, table
+    return n, values, ov
 
 
 def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = None,
@@ -193,7 +176,7 @@ def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = 
     every vehicle flies that board, vehicle ``i`` with the sensor noise of
     ``sensor_seeds[i]`` (default: ``i``).
     """
-    n, names, values, table = _validate(airframe, n, overrides, controller)
+    n, values, ov = _validate(airframe, n, overrides, controller)
     if sensing is not None:
         from copterlab.sim.loop.sensing import check_mission_sensors
 
@@ -222,7 +205,7 @@ def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = 
         raise InputError("duration_s: needed to fly a packed reference")
     # memory: known before any setup work once the number of steps is
     nx = airframe.n_states
-    cols = len(names)
+    cols = ov.n_rows  # the names' rows and the derived ones (the inverse inertia)
     # the bundle's size is known before the controller is built
     n_sens = (0, 0)
     if sensing is not None:
@@ -254,17 +237,6 @@ def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = 
     setup = _setup(airframe, mission, controller=controller, dt=dt, wind=wind,
                    duration_s=duration_s)
     n_log = check_memory(setup["n_steps"])
-    tgt, idx, op, col = [], [], [], []
-    for c, name in enumerate(names):
-        for t, k, o in table[name][0]:
-            tgt.append(t)
-            idx.append(k)
-            op.append(o)
-            col.append(c)
-    vals = np.empty((cols, n))
-    for c, name in enumerate(names):
-        v = values[c]
-        vals[c] = mah_to_coulomb(v) if name == "propulsion.battery.capacity_mah" else v
     G = GuardLimits().packed()
     SP = EP = None
     if sensing is not None:
@@ -272,15 +244,14 @@ def plan_batch(airframe: Airframe, mission, *, n: int, overrides: dict | None = 
                                     duration_s=setup["n_steps"] * dt)
     Q = loop_config(dt, setup["ctrl_every"], setup["delay"], summary=True)
     return BatchPlan(
-        airframe=airframe, n=n, names=tuple(names),
+        airframe=airframe, n=n, names=ov.names,
         L=bundle_layout(nx, airframe.n_inputs, setup["cs0"].size, *n_sens), Q=_cols(Q),
         x0=_cols(setup["x0"]), u0=_cols(setup["u0"]), cs0=setup["cs0"], P=_cols(setup["P"]),
         C=_cols(setup["C"]), Rp=_cols(setup["Rp"]), E=_cols(setup["E"]),
         W=_cols(setup["W"]), G=G, n_steps=setup["n_steps"],
         log_every=1 if log_every is None else int(log_every),
-        n_log=n_log, ov_tgt=np.array(tgt, dtype=np.int64), ov_idx=np.array(idx, dtype=np.int64),
-        ov_op=np.array(op, dtype=np.int64), ov_col=np.array(col, dtype=np.int64), ov_val=vals,
-        fix_inertia=any(nm.startswith("inertia_kg_m2.") for nm in names),
+        n_log=n_log, ov_tgt=ov.tgt, ov_idx=ov.idx, ov_op=ov.op, ov_col=ov.col,
+        ov_val=ov.slot_values(values),
         info={k: v for k, v in setup.items() if k in ("mission", "controller", "wind")}
         | ({} if sensing is None else sensing.describe()), SP=SP, EP=EP)
 
@@ -340,7 +311,7 @@ def vehicle_arrays(plan: BatchPlan, i: int) -> LoopSetup:
 
     P, C, W, x0 = col(plan.P), col(plan.C), col(plan.W), col(plan.x0)
     patch_vehicle(int(i), P, C, W, x0, plan.ov_tgt, plan.ov_idx, plan.ov_op, plan.ov_col,
-                  plan.ov_val, plan.fix_inertia)
+                  plan.ov_val)
     return LoopSetup(x0=x0, u0=col(plan.u0), cs0=plan.cs0.copy(), P=P, C=C, Rp=col(plan.Rp),
                      E=col(plan.E), W=W, G=plan.G.copy(), Q=col(plan.Q), L=plan.L,
                      SP=None if plan.SP is None else col(plan.SP),

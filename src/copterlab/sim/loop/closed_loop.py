@@ -1,8 +1,9 @@
 """Closed-loop runs: the arrays a loop needs, the run itself, and its result (layer 8).
 
-:class:`LoopSetup` is everything constant over one vehicle's run (packed plant,
-controller, reference, events, wind, guard limits and loop configuration), built in
-one place by :func:`loop_setup`. :func:`new_bundle` makes the vehicle's bundle and
+:class:`LoopArrays` declares the packed arrays of a loop (plant, controller, reference,
+events, wind, guard limits, loop configuration, start and board) once, for one vehicle
+and for a batch; :class:`LoopSetup` is one vehicle's, everything constant over its run,
+built in one place by :func:`loop_setup`. :func:`new_bundle` makes the vehicle's bundle and
 :func:`closed_loop_run` flies steps of it with the compiled stages of
 :mod:`copterlab.sim.loop.stages`, returning a named :class:`LoopOutput`. A long run can be
 flown in chunks (the bundle carries everything) with results identical to one piece.
@@ -66,9 +67,11 @@ from copterlab.sim.loop.stages import init_bundle, init_sensing, loop_options, r
 GUARDS_OFF = GuardLimits(float("inf"), float("inf"), math.pi, float("inf"))
 
 
-@dataclass(frozen=True)
-class LoopSetup:
-    """The packed arrays of one vehicle's closed loop (see :mod:`copterlab.sim.loop.layout`).
+@dataclass(frozen=True, kw_only=True)
+class LoopArrays:
+    """The packed arrays of a closed loop (see :mod:`copterlab.sim.loop.layout`): one
+    vehicle's (:class:`LoopSetup`), or a batch's as ``[slot, vehicle]`` columns
+    (:class:`copterlab.sim.loop.batch_plan.BatchPlan`).
 
     ``P`` plant (:func:`copterlab.dynamics.pack_params`), ``C`` controller, ``Rp``
     reference (:mod:`copterlab.missions.reference`), ``E`` events, ``W`` wind
@@ -93,10 +96,16 @@ class LoopSetup:
 
     @property
     def dt(self) -> float:
-        """The physics step (s)."""
+        """The physics step (s; a batch's first column: every vehicle's)."""
         from copterlab.sim.loop.layout import Q_DT
 
-        return float(self.Q[Q_DT])
+        return float(np.ravel(self.Q[Q_DT])[0])
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoopSetup(LoopArrays):
+    """The packed arrays of one vehicle's closed loop (:class:`LoopArrays`, each 1-D),
+    built by :func:`loop_setup`."""
 
     def rotor_speed_max(self) -> np.ndarray:
         """Each rotor's speed_max_rad_s (for guard messages)."""

@@ -31,7 +31,7 @@ a copy would lose what the loop writes. The numba signature of a call is
 tuple.
 
 What stays outside the bundles, as separate arguments: the scalars that change from one
-call to the next (``k0``, ``n_steps``, ``log_every``, the batch's ``fix_inertia``), and
+call to the next (``k0``, ``n_steps``, ``log_every``), and
 the arguments numba prunes on. A flight board's ``SP``/``EP`` (and its logs
 ``XEL``/``YL``) are None without a board, and the compile-time options ``ctrl``,
 ``gusts`` and ``metrics`` (:func:`copterlab.sim.loop.stages.loop_options`) are

@@ -6,16 +6,22 @@ controller gains under the user's spelling (``mass_kg``, ``rotors.3.thrust_coeff
 ``servos.tail.rate_max_rad_s``, ``control.rate.roll.kp``,
 ``propulsion.battery.capacity_mah`` ...); :func:`apply_parameters` sets them on the
 (airframe, gains) pair, validated when the airframe is built. :func:`patch_table`
-says, for the paths a batch can patch in the packed arrays directly (plus the
-batch-only names: thrust/torque scales, initial-state offsets, wind), which slots
-each writes and how (:mod:`copterlab.sim.loop.batch`).
+is derived from the same list: the paths a batch can patch in the packed arrays in
+place, each at the slots its packer (:func:`copterlab.dynamics.pack_params`, the
+cascade's) writes it to, plus the batch-only names (thrust/torque scales, the
+controller's mass estimate, initial-state offsets, wind); one vocabulary, so a name
+means one parameter in a study and in a batch (:mod:`copterlab.sim.loop.batch_patch`
+applies it).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from typing import NamedTuple
+
+import numpy as np
 
 from copterlab.airframe.model import IDX_POS, IDX_VEL, Airframe
 from copterlab.control.cascade import C_ATT_KP, C_MASS, C_PID, C_POS_KP
@@ -39,6 +45,7 @@ from copterlab.dynamics import (
 )
 from copterlab.errors import InputError
 from copterlab.missions.wind import W_CONST, W_SEED, W_SIGMA_H, W_SIGMA_V
+from copterlab.units import mah_to_coulomb
 
 _ALIASES = {"rate_rad_s": "rate_max_rad_s"}
 
@@ -154,7 +161,6 @@ def apply_parameters(airframe, gains, values: dict[str, float]):
 
 
 
-
 # where an override entry writes, and how
 TGT_P = 0  # plant parameters (copterlab.dynamics.pack_params)
 TGT_C = 1  # controller parameters (copterlab.control.config.pack_cascade)
@@ -164,48 +170,70 @@ OP_SET = 0
 OP_SCALE = 1
 OP_ADD = 2
 
-_VEL_AXES = ("north", "east", "down")
-_RATE_AXES = ("roll", "pitch", "yaw")
+
+class Patch(NamedTuple):
+    """How a batch patches one name per vehicle: the slots it writes (``entries``:
+    ``(target, index, op)``), the rule its values obey (``positive``, ``nonnegative``,
+    ``finite``, ``seed``) and the conversion from the user's unit to the slot's
+    (``to_slot``, the packer's own; None: the same unit)."""
+
+    entries: list[tuple[int, int, int]]
+    rule: str
+    to_slot: Callable[[np.ndarray], np.ndarray] | None = None
+
+
 _PID_SLOTS = {"kp": (PID_KP, PID_KP_NEG), "ki": (PID_KI, PID_KI_NEG), "kd": (PID_KD, PID_KD_NEG)}
+_PID_FIRST = {"vel": 0, "rate": 3}  # the cascade's PID blocks: velocity N/E/D, rate p/q/r
 _X0 = {"pos_n_m": IDX_POS, "pos_e_m": IDX_POS + 1, "pos_d_m": IDX_POS + 2,
        "vel_n_m_s": IDX_VEL, "vel_e_m_s": IDX_VEL + 1, "vel_d_m_s": IDX_VEL + 2}
-# per-vehicle bytes beyond the override values and the summary: final state, rows logged
 
 
-def patch_table(airframe: Airframe, controller: str) -> dict[str, tuple[list, str]]:
-    """Every name a batch patches per vehicle → ([(target, index, op), ...], rule for its
-    values). Names shared with :func:`parameter_paths` mean the same parameter."""
-    nr = airframe.n_rotors
-    rot = [P_GLOBAL_SIZE + i * ROTOR_STRIDE for i in range(nr)]
-    out: dict[str, tuple[list, str]] = {
-        "mass_kg": ([(TGT_P, P_MASS, OP_SET)], "positive"),
-        "thrust_coeff_scale": ([(TGT_P, o + R_K, OP_SCALE) for o in rot], "positive"),
-        "torque_coeff_scale": ([(TGT_P, o + R_B, OP_SCALE) for o in rot], "positive"),
-    }
-    for k in range(3):
-        out[f"inertia_kg_m2.{k}.{k}"] = ([(TGT_P, P_INERTIA + 4 * k, OP_SET)], "positive")
-    for i, o in enumerate(rot):
-        out[f"rotors.{i + 1}.thrust_coeff"] = ([(TGT_P, o + R_K, OP_SET)], "positive")
-    if airframe.has_propulsion:
-        out["propulsion.battery.capacity_mah"] = ([(TGT_P, P_CAPACITY_C, OP_SET)], "positive")
+def _path_patch(path: str, controller: str) -> Patch | None:
+    """The patch of the parameter path ``path`` (a key of :func:`parameter_paths`), in the
+    slots :func:`copterlab.dynamics.pack_params` (or the cascade's packer) writes it to;
+    None where the batch cannot patch it in place (a value that other slots derive from,
+    other than the inverse inertia: copterlab.sim.loop.batch_patch)."""
+    parts = path.split(".")
+    if path == "mass_kg":
+        return Patch([(TGT_P, P_MASS, OP_SET)], "positive")
+    if parts[0] == "inertia_kg_m2" and parts[1] == parts[2]:
+        return Patch([(TGT_P, P_INERTIA + 4 * int(parts[1]), OP_SET)], "positive")
+    if parts[0] == "rotors" and parts[2:] == ["thrust_coeff"]:
+        o = P_GLOBAL_SIZE + (int(parts[1]) - 1) * ROTOR_STRIDE
+        return Patch([(TGT_P, o + R_K, OP_SET)], "positive")
+    if path == "propulsion.battery.capacity_mah":
+        return Patch([(TGT_P, P_CAPACITY_C, OP_SET)], "positive", mah_to_coulomb)
+    if parts[0] != "control" or controller != "pid":
+        return None
+    if parts[1] in ("pos_kp", "att_kp") and len(parts) == 3:
+        first = C_POS_KP if parts[1] == "pos_kp" else C_ATT_KP
+        return Patch([(TGT_C, first + int(parts[2]), OP_SET)], "nonnegative")
+    if parts[1] in _PID_FIRST and len(parts) == 4 and parts[3] in _PID_SLOTS:
+        axis = _GAIN_AXES[parts[1]].index(parts[2])
+        base = C_PID + (_PID_FIRST[parts[1]] + axis) * PID_SIZE
+        return Patch([(TGT_C, base + s, OP_SET) for s in _PID_SLOTS[parts[3]]], "nonnegative")
+    return None
+
+
+def patch_table(airframe: Airframe, controller: str) -> dict[str, Patch]:
+    """Every name a batch patches per vehicle → its :class:`Patch`.
+
+    The parameter names are :func:`parameter_paths`' own (those a batch can patch in
+    place, :func:`_path_patch`), so a name means one parameter in a study and in a
+    batch; then the batch-only names: factors on every rotor's coefficients, the
+    controller's mass estimate, initial-state offsets and the wind."""
+    out = {path: p for path in parameter_paths(airframe)
+           if (p := _path_patch(path, controller)) is not None}
+    rot = [P_GLOBAL_SIZE + i * ROTOR_STRIDE for i in range(airframe.n_rotors)]
+    out["thrust_coeff_scale"] = Patch([(TGT_P, o + R_K, OP_SCALE) for o in rot], "positive")
+    out["torque_coeff_scale"] = Patch([(TGT_P, o + R_B, OP_SCALE) for o in rot], "positive")
     if controller == "pid":
-        out["control.mass_kg"] = ([(TGT_C, C_MASS, OP_SET)], "positive")
-        for k in range(3):
-            out[f"control.pos_kp.{k}"] = ([(TGT_C, C_POS_KP + k, OP_SET)], "nonnegative")
-            out[f"control.att_kp.{k}"] = ([(TGT_C, C_ATT_KP + k, OP_SET)], "nonnegative")
-        for loop, axes, first in (("vel", _VEL_AXES, 0), ("rate", _RATE_AXES, 3)):
-            for k, axis in enumerate(axes):
-                base = C_PID + (first + k) * PID_SIZE
-                for g, slots in _PID_SLOTS.items():
-                    out[f"control.{loop}.{axis}.{g}"] = (
-                        [(TGT_C, base + s, OP_SET) for s in slots], "nonnegative")
+        out["control.mass_kg"] = Patch([(TGT_C, C_MASS, OP_SET)], "positive")
     for name, idx in _X0.items():
-        out[f"x0_offset.{name}"] = ([(TGT_X0, idx, OP_ADD)], "finite")
-    out["wind.seed"] = ([(TGT_W, W_SEED, OP_SET)], "seed")
+        out[f"x0_offset.{name}"] = Patch([(TGT_X0, idx, OP_ADD)], "finite")
+    out["wind.seed"] = Patch([(TGT_W, W_SEED, OP_SET)], "seed")
     for k in range(3):
-        out[f"wind.constant_ned_m_s.{k}"] = ([(TGT_W, W_CONST + k, OP_SET)], "finite")
-    out["wind.sigma_horizontal_m_s"] = ([(TGT_W, W_SIGMA_H, OP_SET)], "nonnegative")
-    out["wind.sigma_vertical_m_s"] = ([(TGT_W, W_SIGMA_V, OP_SET)], "nonnegative")
+        out[f"wind.constant_ned_m_s.{k}"] = Patch([(TGT_W, W_CONST + k, OP_SET)], "finite")
+    out["wind.sigma_horizontal_m_s"] = Patch([(TGT_W, W_SIGMA_H, OP_SET)], "nonnegative")
+    out["wind.sigma_vertical_m_s"] = Patch([(TGT_W, W_SIGMA_V, OP_SET)], "nonnegative")
     return out
-
-

@@ -13,7 +13,7 @@ reference every ``log_every`` steps as ``fly_mission`` does, and the same
 the row of the per-sample path exactly.
 
 Since every array is rebuilt per sample, no parameter path needs a fallback: samples
-whose arrays differ in shape (none of today's 164 paths does that) fly in a batch of
+whose arrays differ in shape (none of today's paths does that) fly in a batch of
 their own. ``min_batch`` sends groups smaller than it through ``fly_mission`` instead;
 the rows say which path flew them (``backend``). Memory stays bounded: the per-step
 logs of one group at a time, at most :data:`LOG_BUDGET_BYTES`.
@@ -55,7 +55,7 @@ def _plan(runs: list) -> BatchPlan:
         Rp=_stack([r.setup.Rp for r in runs]), E=_stack([r.setup.E for r in runs]),
         W=_stack([r.setup.W for r in runs]), G=s0.G.copy(), n_steps=n_steps,
         log_every=LOG_EVERY, n_log=n_log, ov_tgt=empty_i, ov_idx=empty_i, ov_op=empty_i,
-        ov_col=empty_i, ov_val=np.zeros((0, n)), fix_inertia=False,
+        ov_col=empty_i, ov_val=np.zeros((0, n)),
         SP=None if s0.SP is None else _stack([r.setup.SP for r in runs]),
         EP=None if s0.EP is None else _stack([r.setup.EP for r in runs]))
 
