@@ -195,9 +195,11 @@ def test_a_varied_inertia_vehicle_equals_the_varied_airframe_flown_alone(tri):
 
     inertia = tri.mass.inertia_kg_m2
     assert inertia[0][2] != 0.0  # off-diagonal terms: the inverse is a full 3×3
-    # (each a physical tensor: the airframe flown alone passes the triangle inequality)
-    ov = {"inertia_kg_m2.0.0": inertia[0][0] * np.array([0.9, 1.0, 1.15]),
-          "inertia_kg_m2.2.2": inertia[2][2] * np.array([1.1, 0.95, 1.0])}
+    # (each a physical tensor: the airframe flown alone passes the triangle inequality;
+    # applied in this order, the whole tensor scaled, then two diagonal terms set)
+    ov = {"inertia_scale": np.array([1.0, 1.2, 0.85]),
+          "inertia_kg_m2.0.0": inertia[0][0] * np.array([0.9, 1.2, 1.0]),
+          "inertia_kg_m2.2.2": inertia[2][2] * np.array([1.1, 1.0, 0.85])}
     ref = np.zeros(REF_SIZE)
     ref[0], ref[1], ref[2], ref[9] = 0.6, -0.4, -1.5, 0.5  # a move and a yaw: rotation
     Rp = hold_reference(ref)

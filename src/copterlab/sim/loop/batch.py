@@ -19,6 +19,7 @@ vehicle otherwise stays the nominal one):
 ``mass_kg``                         vehicle mass (kg)
 ``inertia_kg_m2.0.0`` / ``1.1`` /   diagonal of the inertia about the CoM (kg·m²);
 ``2.2``                             off-diagonal terms kept, inverse as pack_params
+``inertia_scale``                   factor on the whole inertia tensor (as a study's)
 ``thrust_coeff_scale``              factor on every rotor's thrust coefficient k
 ``torque_coeff_scale``              factor on every rotor's drag-torque coefficient b
 ``rotors.<i>.thrust_coeff``         rotor i's k (N·s², rotors from 1)

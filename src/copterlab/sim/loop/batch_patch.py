@@ -39,6 +39,7 @@ from copterlab.sim.loop.paths import (
 from copterlab.sim.loop.stages import loop_options
 
 INERTIA_DIAGONAL = tuple(f"inertia_kg_m2.{k}.{k}" for k in range(3))
+INERTIA_NAMES = ("inertia_scale", *INERTIA_DIAGONAL)  # the names the inverse inertia follows
 
 
 def override_names(airframe: Airframe, controller: str = "pid") -> list[str]:
@@ -70,14 +71,20 @@ class OverrideTable:
 
     def inertias(self, values: list[np.ndarray] | np.ndarray) -> np.ndarray | None:
         """Each vehicle's inertia tensor ((n, 3, 3)) with ``values`` (a row per name,
-        the user's units) set; None when no name sets one."""
+        the user's units) applied in the names' order, as the patch and
+        :func:`copterlab.sim.loop.paths.apply_parameters` apply them (a diagonal term
+        set, the whole tensor scaled); None when no name sets one."""
         if self.inertia is None:
             return None
         n = len(values[0])
         I = np.broadcast_to(self.inertia, (n, 3, 3)).copy()
-        for k, d in enumerate(INERTIA_DIAGONAL):
-            if d in self.names:
-                I[:, k, k] = values[self.names.index(d)]
+        for c, name in enumerate(self.names):
+            v = np.asarray(values[c], dtype=float)
+            if name == "inertia_scale":
+                I *= v[:, None, None]
+            elif name in INERTIA_DIAGONAL:
+                k = INERTIA_DIAGONAL.index(name)
+                I[:, k, k] = v
         return I
 
     def slot_values(self, values: list[np.ndarray] | np.ndarray) -> np.ndarray:
@@ -112,7 +119,7 @@ def override_table(airframe: Airframe, names, controller: str = "pid",
             op.append(o)
             col.append(c)
     inertia = None
-    if any(d in names for d in INERTIA_DIAGONAL):
+    if any(d in names for d in INERTIA_NAMES):
         inertia = np.array(airframe.mass.inertia_kg_m2, dtype=float)
         for j in range(9):
             tgt.append(TGT_P)

@@ -196,6 +196,8 @@ def _path_patch(path: str, controller: str) -> Patch | None:
     parts = path.split(".")
     if path == "mass_kg":
         return Patch([(TGT_P, P_MASS, OP_SET)], "positive")
+    if path == "inertia_scale":  # apply_parameters' whole-tensor factor
+        return Patch([(TGT_P, P_INERTIA + j, OP_SCALE) for j in range(9)], "positive")
     if parts[0] == "inertia_kg_m2" and parts[1] == parts[2]:
         return Patch([(TGT_P, P_INERTIA + 4 * int(parts[1]), OP_SET)], "positive")
     if parts[0] == "rotors" and parts[2:] == ["thrust_coeff"]:
