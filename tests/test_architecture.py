@@ -32,6 +32,7 @@ LAYERS: dict[str, int] = {
     "jit": -1,  # the kernel decorator, below everything that compiles kernels
     "units": 0, "frames": 0, "errors": 0, "tomltable": 0, "htmlpage": 0, "logschema": 0,
     "noise": 0,
+    "kinds": 0,  # the kind registries' shared machinery (references, generated dispatch)
     "airframe": 1,
     "propulsion": 2, "actuators": 2, "aero": 2,
     "dynamics": 3, "sensors": 3,  # sensor models beside the plant they measure

@@ -106,7 +106,7 @@ def test_registering_a_kind_salts_the_cache_key_and_the_dispatch():
         sys.path.remove(str(HERE))
         registry.CONTROLLERS.clear()
         registry.CONTROLLERS.update(saved)
-        registry._DISPATCH.clear()
+        registry.DISPATCH.clear()
         jit._SALT.clear()
         jit._SALT.update(salt)
     assert jit._KernelCache(fn)._index_key((), _Codegen()) == key0

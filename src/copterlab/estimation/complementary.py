@@ -104,9 +104,10 @@ def _correct_axis(EP: np.ndarray, es: np.ndarray, c: int, z: float, t: float,
 
 
 @kernel
-def cf_step(t: float, y: np.ndarray, EP: np.ndarray, es: np.ndarray, xe: np.ndarray,
-            eo: np.ndarray) -> None:
-    """One physics step of the complementary filters; writes ``xe``."""
+def cf_step(t: float, x: np.ndarray, y: np.ndarray, EP: np.ndarray, es: np.ndarray,
+            xe: np.ndarray, eo: np.ndarray) -> None:
+    """One physics step of the complementary filters; writes ``xe`` (the estimator
+    registry's step; the true state ``x`` is not read)."""
     g = EP[EP_GRAVITY]
     if y[Y_IMU_NEW] > 0.0:
         dt = EP[EP_IMU_DT]

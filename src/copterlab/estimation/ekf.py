@@ -565,10 +565,11 @@ def _enqueue(es: np.ndarray, kind: int, t: float, a: float, b: float, c: float, 
 
 
 @kernel
-def ekf_step(t: float, y: np.ndarray, EP: np.ndarray, es: np.ndarray, xe: np.ndarray,
-             eo: np.ndarray) -> None:
+def ekf_step(t: float, x: np.ndarray, y: np.ndarray, EP: np.ndarray, es: np.ndarray,
+             xe: np.ndarray, eo: np.ndarray) -> None:
     """One physics step of the EKF: queue the new measurements, integrate a new IMU
-    sample, run the filter periods that reach the horizon, write ``xe`` and ``eo``."""
+    sample, run the filter periods that reach the horizon, write ``xe`` and ``eo``
+    (the estimator registry's step; the true state ``x`` is not read)."""
     for g in range(N_MG):
         eo[EO_FUSED + g] = 0.0
     if EP[EP_HAS_GPS] > 0.0 and y[Y_GPS_NEW] > 0.0 and y[Y_GPS_FIX] > 0.0:

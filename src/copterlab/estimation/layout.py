@@ -17,6 +17,9 @@ import math
 import numpy as np
 
 from copterlab.errors import InputError
+
+# the kinds by name (→ EST_*): the registry's, read live
+from copterlab.estimation.registry import KINDS, check_estimator  # noqa: F401 (re-exported)
 from copterlab.sensors.pack import (
     SN_BARO,
     SN_GPS,
@@ -36,7 +39,6 @@ from copterlab.sensors.profile import SensorProfile
 EST_TRUTH = 0
 EST_COMPLEMENTARY = 1
 EST_EKF = 2
-KINDS = {"truth": EST_TRUTH, "complementary": EST_COMPLEMENTARY, "ekf": EST_EKF}
 
 N_ERR = 19  # error state: δp (3), δv (3), δθ (3, body), δb_g (3), δb_a (3), and the
 # correlated sensor errors as first-order Gauss–Markov states: the barometer's drift δb_h
@@ -153,7 +155,7 @@ def pack_estimator(kind: str, SP: np.ndarray, profile: SensorProfile | None = No
                    cf_w_xy: float = 0.5, cf_tau_baro: float = 5.0,
                    gps_sigma_floor: tuple[float, float] = (0.5, 0.3),
                    heading_sigma_floor: float = 0.3) -> np.ndarray:
-    """Pack estimator ``kind`` ('truth', 'complementary', 'ekf') for the sensor suite
+    """Pack estimator ``kind`` (a registered name, :data:`KINDS`) for the sensor suite
     ``SP`` (:func:`copterlab.sensors.pack_sensors`) of ``profile``, whose numbers give the
     EKF's noise model. ``init_sigma``: 1σ of the initial position (m), velocity (m/s),
     attitude (rad), gyro bias (rad/s) and accelerometer bias (m/s²) errors.
@@ -167,9 +169,7 @@ def pack_estimator(kind: str, SP: np.ndarray, profile: SensorProfile | None = No
     estimate, the baro's height less the range-corrected estimate low-passed with this
     time constant while the rangefinder is valid, taken off the baro when it is not (0:
     none)."""
-    if kind not in KINDS:
-        raise InputError(f"--estimator: unknown estimator {kind!r} (one of "
-                         f"{', '.join(KINDS)})")
+    check_estimator(kind)
     EP = np.zeros(EP_SIZE)
     EP[EP_KIND] = KINDS[kind]
     EP[EP_DT] = SP[SP_DT]

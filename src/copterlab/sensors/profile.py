@@ -138,6 +138,10 @@ class SensorProfile:
     # the EKF's least GPS position (m) and velocity (m/s) σ (PX4's EKF2_GPS_P_NOISE and
     # EKF2_GPS_V_NOISE); None: PX4's defaults (0.5, 0.3)
     ekf_gps_noise: tuple[float, float] | None = None
+    # the estimator the board flies when none is named (the file's top-level
+    # ``estimator``; a registered kind, checked where the kinds are known:
+    # copterlab.sim.loop.sensing); None: chosen from the fitted sensors
+    estimator: str | None = None
 
     @property
     def sensors(self) -> tuple[str, ...]:
@@ -181,7 +185,8 @@ def profile_from_dict(d: Mapping[str, Any], *, file: str | None = None,
     top = _Table(d, "", file, _TOP)
     name = top.string("name", default_name)
     common = dict(name=name, description=top.string("description", ""),
-                  source=top.string("source", ""), file=file)
+                  source=top.string("source", ""), file=file,
+                  estimator=top.string("estimator", None))
     if top.boolean("ideal", False):
         for k in ("imu", "baro", "gps", "mag", "rangefinder", "esc"):
             if top.has(k):
@@ -226,6 +231,7 @@ def _read(name_or_path: str | Path, chain: tuple[str, ...]) -> tuple[dict, str, 
         raise SensorError("extends", f"profile {base!r} extends itself", file=file)
     parent, _, _ = _read(base, chain + (stem,))
     parent.pop("name", None)
+    parent.pop("estimator", None)  # a board's own: a file that extends one says its own
     return _merge(parent, data), file, stem
 
 
@@ -239,7 +245,7 @@ def _merge(base: dict, over: Mapping) -> dict:
     return out
 
 
-_TOP = ("name", "description", "source", "ideal", "imu", "baro", "gps", "mag",
+_TOP = ("name", "description", "source", "estimator", "ideal", "imu", "baro", "gps", "mag",
         "rangefinder", "esc", "ekf")
 _EKF = ("gps_p_noise_m", "gps_v_noise_m_s")
 # an RTK receiver's fix modes: each a [gps.MODE] table whose keys replace the [gps]

@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from copterlab.errors import InputError
-from copterlab.estimation.layout import KINDS, pack_estimator
+from copterlab.errors import InputError, SensorError
+from copterlab.estimation.layout import pack_estimator
+from copterlab.estimation.registry import ESTIMATORS, check_estimator, check_needs
 from copterlab.sensors.pack import sensors_for_airframe
 from copterlab.sensors.profile import SensorProfile, load_profile
 
@@ -31,14 +32,11 @@ from copterlab.sensors.profile import SensorProfile, load_profile
 # then jerk the estimate by decimetres while the vehicle takes off, tilting it ~9°.)
 LOOP_INIT_SIGMA = (0.5, 0.1, math.radians(1.0), math.radians(0.5), 0.2)
 
-# the estimator a board flies when none is named (docs/sensors.md)
-DEFAULT_ESTIMATOR = {"ideal": "truth", "pixhawk": "ekf", "pixhawk-lidar": "ekf",
-                     "pixhawk-rtk": "ekf", "kk2": "complementary", "kk": "complementary"}
-
 
 @dataclass(frozen=True)
 class Sensing:
-    """A sensor profile and the estimator kind (``truth``, ``complementary``, ``ekf``)."""
+    """A sensor profile and the estimator kind (a name of
+    :data:`copterlab.estimation.registry.ESTIMATORS`)."""
 
     profile: SensorProfile
     estimator: str
@@ -86,11 +84,15 @@ def check_seed(seed) -> None:
 
 
 def default_estimator(profile: SensorProfile) -> str:
-    """The estimator a profile flies by default: the shipped profiles' from
-    :data:`DEFAULT_ESTIMATOR`; a file's: ``ekf`` with an IMU and a GPS, ``complementary``
-    with a gyro, else ``truth``."""
-    if profile.file is None and profile.name in DEFAULT_ESTIMATOR:
-        return DEFAULT_ESTIMATOR[profile.name]
+    """The estimator a profile flies by default: its own (the file's ``estimator``, a
+    registered kind: SensorError naming the file and the key otherwise); without one,
+    ``truth`` for an ideal profile, ``ekf`` with a gyro, an accelerometer and a GPS,
+    ``complementary`` with a gyro, else ``truth``."""
+    if profile.estimator is not None:
+        if profile.estimator not in ESTIMATORS:
+            raise SensorError("estimator", f"unknown estimator {profile.estimator!r} (one "
+                              f"of {', '.join(ESTIMATORS)})", file=profile.file)
+        return profile.estimator
     if profile.ideal:
         return "truth"
     fitted = set(profile.sensors)
@@ -102,24 +104,21 @@ def default_estimator(profile: SensorProfile) -> str:
 def resolve_sensing(sensors: str | Path | SensorProfile | None = None,
                     estimator: str | None = None) -> Sensing | None:
     """The board of a run: ``sensors`` a shipped profile's name, a TOML file or a
-    profile (None: ``ideal``), ``estimator`` a kind of
-    :data:`copterlab.estimation.KINDS` (None: the profile's default). Returns None for
-    ``ideal`` + ``truth`` (the loop reads the true state). Raises SensorError/InputError
-    (an unknown profile lists the shipped ones)."""
-    if estimator is not None and estimator not in KINDS:
-        raise InputError(f"--estimator: unknown estimator {estimator!r} (one of "
-                         f"{', '.join(KINDS)})")
+    profile (None: ``ideal``), ``estimator`` a registered kind
+    (:data:`copterlab.estimation.registry.ESTIMATORS`; None: the profile's default,
+    :func:`default_estimator`). Returns None for ``ideal`` + ``truth`` (the loop reads
+    the true state). Raises SensorError/InputError (an unknown profile lists the shipped
+    ones), also for a kind the board's sensors cannot feed."""
+    if estimator is not None:
+        check_estimator(estimator)
     if sensors is None:
         sensors = "ideal"
     profile = sensors if isinstance(sensors, SensorProfile) else load_profile(sensors)
     kind = default_estimator(profile) if estimator is None else estimator
     if profile.ideal and kind == "truth":
         return None
-    if kind == "ekf":
-        fitted = set(profile.sensors)
-        if not {"gyro", "accel"} <= fitted:
-            raise InputError(f"--estimator ekf: the EKF needs a gyro and an accelerometer "
-                             f"(sensors {profile.name!r} have {', '.join(sorted(fitted))})")
+    check_needs(kind, profile.sensors, profile.name,
+                None if estimator is not None else profile.file)
     return Sensing(profile, kind)
 
 

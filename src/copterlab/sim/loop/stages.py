@@ -55,6 +55,7 @@ from copterlab.dynamics import (
     state_of_charge,
     supply_voltage,
 )
+from copterlab.estimation import registry as estimators
 from copterlab.estimation.layout import (
     EO_SIZE,
     EP_HAS_BARO,
@@ -65,7 +66,6 @@ from copterlab.estimation.layout import (
     EST_TRUTH,
     XE_SIZE,
 )
-from copterlab.estimation.step import estimator_init, estimator_step
 from copterlab.integrate import STATUS_NONFINITE, STATUS_OK, rk4_step
 from copterlab.jit import kernel
 from copterlab.missions.reference import landing_reference, reference_at
@@ -172,8 +172,9 @@ from copterlab.sim.loop.layout import (
     WR_SIZE,
 )
 
-controllers.dispatch_module()  # the generated controller dispatch, imported before a
-# cached loop is loaded: numba's cached environment names its module
+controllers.dispatch_module()  # the generated controller and estimator dispatches,
+estimators.dispatch_module()  # imported before a cached loop is loaded: numba's cached
+# environment names their modules
 
 # ``@kernel`` functions allocate nothing, raise nothing and call only other kernels
 # (copterlab/jit.py).
@@ -303,7 +304,7 @@ def init_sensing(B: np.ndarray, L: np.ndarray, SP: np.ndarray, EP: np.ndarray,
         xc[i] = x[i]
     for c in range(3):
         xc[c] = x[c] + org[c]
-    estimator_init(EP, est[:o_xc], xc, t0)
+    estimators.estimator_init(EP, est[:o_xc], xc, t0)
     for c in range(3):
         xc[c] = x[c]
 
@@ -323,7 +324,7 @@ def estimator_stage(t: float, x: np.ndarray, SP: np.ndarray, EP: np.ndarray,
     """The estimate from the measurements in ``ys`` into the estimator part
     ``est`` = [es | xc | eo]: ``xc`` is ``x`` with slots 0–12 (position, velocity,
     attitude, body rates) replaced by the estimate
-    (:func:`copterlab.estimation.step.estimator_step`); the rest (rotor speeds, servo
+    (``copterlab.estimation.registry.estimator_step``, generated); the rest (rotor speeds, servo
     angles, charge) stays the truth, and so do the position and velocity channels the
     board has no sensor for (no GPS: north and east; nor a barometer or rangefinder:
     down). The controller reads ``xc``."""
@@ -332,8 +333,8 @@ def estimator_stage(t: float, x: np.ndarray, SP: np.ndarray, EP: np.ndarray,
     xc = est[o_xc : o_xc + nx]
     for i in range(nx):
         xc[i] = x[i]
-    estimator_step(t, x, ys[o_y:o_xdot], EP, est[:o_xc], xc[:XE_SIZE],
-                   est[o_eo : o_eo + EO_SIZE])
+    estimators.estimator_step(t, x, ys[o_y:o_xdot], EP, est[:o_xc], xc[:XE_SIZE],
+                              est[o_eo : o_eo + EO_SIZE])
     o_org = o_eo + EO_SIZE
     for c in range(3):
         xc[c] -= est[o_org + c]

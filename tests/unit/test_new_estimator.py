@@ -1,0 +1,133 @@
+"""A new estimator kind is one module plus one registry entry
+(tests/unit/dummy_estimator.py, registered from outside copterlab), and registering it
+changes the numba cache key, so no loop cached without it is loaded. Each flight runs in
+a fresh process (registration is process-wide) with its own numba cache folder."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+import pytest
+
+HERE = Path(__file__).parent
+
+_FLY = """
+import json, sys
+sys.path.insert(0, {here!r})
+import numpy as np
+from copterlab.airframe import load_airframe
+from copterlab.control.cascade import REF_POS, REF_SIZE
+from copterlab.estimation import registry
+from copterlab.jit import watch_compiles
+from copterlab.missions.reference import hold_reference
+from copterlab.sim.loop.closed_loop import simulate_closed_loop
+from copterlab.sim.loop.sensing import resolve_sensing
+
+register = {register}
+if register:
+    import dummy_estimator
+    dummy_estimator.register()
+af = load_airframe("tricopter")
+r = np.zeros(REF_SIZE)
+r[REF_POS + 2] = -1.0  # hold the trim's 1 m
+ref = hold_reference(r)
+out = {{"names": list(registry.estimator_names())}}
+with watch_compiles() as w:
+    cf = simulate_closed_loop(af, ref, 1.0, sensing=resolve_sensing("pixhawk", "complementary"),
+                              sensor_seed=3)
+out["compiled_loop"] = any(k[1] == "run_steps" for k in map(tuple, w.kernels))
+if register:
+    m = simulate_closed_loop(af, ref, 1.0, sensing=resolve_sensing("pixhawk", "mirror-cf"),
+                             sensor_seed=3)
+    cm, cc = m.columns(), cf.columns()
+    out["mirror_equals_cf"] = bool(sorted(cm) == sorted(cc) and all(
+        np.array_equal(cm[k], cc[k], equal_nan=True) for k in cc))
+    out["estimate_moves"] = bool(np.any(cm["est_pos_d_m"] != cm["pos_d_m"]))
+    out["mirror_finite"] = bool(np.all(np.isfinite(m.states)))
+print(json.dumps(out))
+"""
+
+
+def _fly(cache: Path, register: bool) -> dict:
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    r = subprocess.run([sys.executable, "-c", _FLY.format(here=str(HERE), register=register)],
+                       capture_output=True, text=True, env=env, timeout=1200)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="needs numba's compiler")
+def test_an_estimator_registered_from_outside_flies_and_invalidates_the_cache(tmp_path):
+    cache = tmp_path / "numba"
+    cold = _fly(cache, register=False)
+    assert cold["compiled_loop"] and "mirror-cf" not in cold["names"]
+    warm = _fly(cache, register=False)
+    assert not warm["compiled_loop"]  # the same registry: the cached loop is loaded
+    new = _fly(cache, register=True)
+    # registering the kind changes every kernel's cache key: the loop is compiled again
+    # (with the new kind in its dispatch), not loaded stale from the cache
+    assert new["compiled_loop"]
+    assert new["names"][-1] == "mirror-cf"
+    assert new["mirror_finite"] and new["estimate_moves"] and new["mirror_equals_cf"]
+
+
+def test_registering_an_estimator_salts_the_cache_key_and_the_dispatch():
+    """In process, without compiling: a kernel's cache index key and the generated
+    dispatch source change when a kind is registered from outside copterlab, the kind
+    packs under its own code, and a second registration or a taken code is refused (the
+    registry restored after)."""
+    import numpy as np
+
+    from copterlab import jit
+    from copterlab.estimation import registry
+    from copterlab.estimation.layout import EP_KIND, KINDS, pack_estimator
+    from copterlab.estimation.registry import EstimatorKind, register_estimator
+    from copterlab.sensors import load_profile, pack_sensors
+    from copterlab.sim.loop.sensing import resolve_sensing
+
+    class _Codegen:
+        def magic_tuple(self):
+            return ("machine",)
+
+    saved, salt = dict(registry.ESTIMATORS), dict(jit._SALT)
+    from copterlab.estimation.step import truth_step
+
+    fn = getattr(truth_step, "py_func", truth_step)
+    key0 = jit._KernelCache(fn)._index_key((), _Codegen())
+    src0 = registry.dispatch_source()
+    sys.path.insert(0, str(HERE))
+    try:
+        import dummy_estimator
+
+        dummy_estimator.register()
+        assert jit._KernelCache(fn)._index_key((), _Codegen()) != key0
+        src = registry.dispatch_source()
+        assert src != src0 and "if kind == 90:" in src and "mirror_step" in src
+        assert "mirror_init" in src
+        assert KINDS["mirror-cf"] == 90 and "mirror-cf" in registry.estimator_names()
+        p = load_profile("pixhawk")
+        EP = pack_estimator("mirror-cf", pack_sensors(p, dt=0.001, seed=0), p)
+        assert EP[EP_KIND] == 90.0
+        assert np.array_equal(EP[EP_KIND + 1:], pack_estimator(
+            "complementary", pack_sensors(p, dt=0.001, seed=0), p)[EP_KIND + 1:])
+        assert resolve_sensing("kk2", "mirror-cf").estimator == "mirror-cf"
+        with pytest.raises(ValueError, match="registered already"):
+            dummy_estimator.register()
+        with pytest.raises(ValueError, match="code 2 is taken by 'ekf'"):
+            register_estimator(EstimatorKind("twin", "", code="copterlab.estimation."
+                                             "layout:EST_EKF", step=dummy_estimator.ENTRY.step))
+    finally:
+        sys.path.remove(str(HERE))
+        registry.ESTIMATORS.clear()
+        registry.ESTIMATORS.update(saved)
+        registry.DISPATCH.clear()
+        jit._SALT.clear()
+        jit._SALT.update(salt)
+    assert jit._KernelCache(fn)._index_key((), _Codegen()) == key0
+    assert registry.dispatch_source() == src0
