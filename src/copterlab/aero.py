@@ -41,18 +41,18 @@ import math
 
 import numpy as np
 
+from copterlab.airframe.validate import AERO_MODELS, GROUND_EFFECTS
 from copterlab.jit import kernel
 
-MODEL_OFF = 0
-MODEL_BEM = 1
-MODEL_LUMPED = 2
-MODELS = {"off": MODEL_OFF, "bem": MODEL_BEM, "lumped": MODEL_LUMPED}
+# the packed codes of the models (A_MODEL, A_GE): the names and codes are listed once,
+# in copterlab.airframe.validate (AERO_MODELS, GROUND_EFFECTS)
+MODEL_OFF = AERO_MODELS["off"]
+MODEL_BEM = AERO_MODELS["bem"]
+MODEL_LUMPED = AERO_MODELS["lumped"]
 
-GE_OFF = 0
-GE_CHEESEMAN_BENNETT = 1
-GE_MULTIROTOR = 2
-GROUND_EFFECTS = {"off": GE_OFF, "cheeseman-bennett": GE_CHEESEMAN_BENNETT,
-                  "multirotor": GE_MULTIROTOR}
+GE_OFF = GROUND_EFFECTS["off"]
+GE_CHEESEMAN_BENNETT = GROUND_EFFECTS["cheeseman-bennett"]
+GE_MULTIROTOR = GROUND_EFFECTS["multirotor"]
 
 # ---------------------------------------------------------------------------
 # the aero block of the packed parameters (offsets from its base)
@@ -497,7 +497,7 @@ def pack_aero(airframe, *, drag: bool = True, ground_effect: bool = True) -> np.
     from copterlab.units import RHO_SEA_LEVEL
 
     a = airframe.aero
-    model = MODELS[a.model]
+    model = AERO_MODELS[a.model]
     table = a.table if model == MODEL_BEM else None
     rows: list[tuple[float, float, float]] = []
     if table is not None:

@@ -44,6 +44,8 @@ from copterlab.airframe.model import (
     pitch_75_from_geometry,
 )
 from copterlab.airframe.validate import (
+    AERO_MODELS,
+    GROUND_EFFECTS,
     SERVO_NAME,
     ZERO_LIFT_RANGE_DEG,
     check_propeller_table,
@@ -266,8 +268,6 @@ _AERO_LUMPED = ("rotor_drag_n_s2_per_rad_m", "inflow_drag_n_s2_per_rad_m",
 _AERO_BODY = ("body_drag_n_s2_m2", "frontal_area_m2", "drag_coeff")
 _AERO = ("model", "source") + _AERO_BEM + _AERO_LUMPED + _AERO_BODY
 _TABLE = ("advance_ratio", "thrust_coeff_ct", "power_coeff_cp", "file", "source")
-AERO_MODELS = ("bem", "lumped", "off")
-GROUND_EFFECTS = ("cheeseman-bennett", "multirotor", "off")
 DEFAULT_GROUND_EFFECT_CAP = 1.5
 
 _DEG = math.pi / 180.0
@@ -473,7 +473,7 @@ def _aero(t: _Table, propulsion: Propulsion | None, rotors: tuple[Rotor, ...],
     """The [aero] table; bem defaults derived from the propeller (docs/airframe-format.md)."""
     model = t.string("model", "bem")
     if model not in AERO_MODELS:
-        t.fail("model", f"must be one of {', '.join(AERO_MODELS)}, got {model!r}")
+        t.fail("model", f"must be one of {', '.join(sorted(AERO_MODELS))}, got {model!r}")
     used = {"bem": _AERO_BEM + _AERO_BODY, "lumped": _AERO_LUMPED + _AERO_BODY,
             "off": ()}[model]
     for k in _AERO:
@@ -541,7 +541,8 @@ def _aero(t: _Table, propulsion: Propulsion | None, rotors: tuple[Rotor, ...],
     cd0 = t.number("profile_drag_coeff", cd0_fit if cd0_fit >= 0.0 else 0.0)
     ge = t.string("ground_effect", "cheeseman-bennett")
     if ge not in GROUND_EFFECTS:
-        t.fail("ground_effect", f"must be one of {', '.join(GROUND_EFFECTS)}, got {ge!r}")
+        t.fail("ground_effect", f"must be one of {', '.join(sorted(GROUND_EFFECTS))}, "
+               f"got {ge!r}")
     if t.has("ground_effect_body_coeff") and ge != "multirotor":
         t.fail("ground_effect_body_coeff", 'used only with ground_effect = "multirotor"')
     table = None

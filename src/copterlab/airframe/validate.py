@@ -27,6 +27,11 @@ if TYPE_CHECKING:
 # two form no import cycle.
 ZERO_LIFT_RANGE_DEG = (-10.0, 5.0)  # a blade section's zero-lift angle of attack (deg)
 ESC_PWM_MODES = ("synchronous", "diode")
+# The aero models and ground-effect models by name, with the code each packs as
+# (copterlab.aero's MODEL_* and GE_*, read from here): the one list of each, at the
+# lowest layer that needs the names (the loader and these rules check them).
+AERO_MODELS = {"off": 0, "bem": 1, "lumped": 2}
+GROUND_EFFECTS = {"off": 0, "cheeseman-bennett": 1, "multirotor": 2}
 
 # Relative tolerance of the inertia symmetry and triangle-inequality checks: a
 # planar body sits exactly on the triangle's edge (I_zz = I_xx + I_yy).
@@ -198,8 +203,9 @@ def check_propeller_table(table: PropellerTable, prefix: str = "aero.propeller_t
 
 def _validate_aero(af: Airframe, ck: _Checker) -> None:
     a = af.aero
-    if a.model not in ("off", "bem", "lumped"):
-        ck.fail("aero.model", f"must be one of bem, lumped, off, got {a.model!r}")
+    if a.model not in AERO_MODELS:
+        ck.fail("aero.model", f"must be one of {', '.join(sorted(AERO_MODELS))}, "
+                f"got {a.model!r}")
     if a.model == "off":
         return
     v = ck.vec3(a.body_drag_n_s2_m2, "aero.body_drag_n_s2_m2")
@@ -224,8 +230,8 @@ def _validate_aero(af: Airframe, ck: _Checker) -> None:
     for name in ("profile_drag_coeff", "flapping_rad_per_advance_ratio",
                  "flap_stiffness_n_m_per_rad", "ground_effect_body_coeff"):
         ck.nonnegative(getattr(a, name), f"aero.{name}")
-    if a.ground_effect not in ("cheeseman-bennett", "multirotor", "off"):
-        ck.fail("aero.ground_effect", "must be one of cheeseman-bennett, multirotor, off, "
+    if a.ground_effect not in GROUND_EFFECTS:
+        ck.fail("aero.ground_effect", f"must be one of {', '.join(sorted(GROUND_EFFECTS))}, "
                 f"got {a.ground_effect!r}")
     cap = ck.number(a.ground_effect_cap, "aero.ground_effect_cap")
     if not cap >= 1.0:

@@ -21,12 +21,12 @@ AirframeOpt = Annotated[str, typer.Option("--airframe", help="Preset name or TOM
 AirframeArg = Annotated[str, typer.Argument(help="Preset name or path to a TOML file.")]
 ForceOpt = Annotated[bool, typer.Option(help="Replace an existing --out folder.")]
 SensorsOpt = Annotated[str | None, typer.Option(
-    "--sensors", help="Flight board: ideal (default), pixhawk, pixhawk-lidar, "
-                      "pixhawk-rtk, kk2, kk, or a sensor profile TOML file "
+    "--sensors", help="Flight board: a shipped sensor profile's name (default ideal; "
+                      "an unknown name lists them) or a sensor profile TOML file "
                       "(docs/sensors.md).")]
 EstimatorOpt = Annotated[str | None, typer.Option(
-    "--estimator", help="truth, complementary or ekf (default: the board's: pixhawk ekf, "
-                        "kk2 and kk complementary, ideal truth).")]
+    "--estimator", help="A registered estimator kind, e.g. ekf (an unknown one lists them; "
+                        "default: the board's own, its profile's `estimator` key).")]
 
 
 def group(help_text: str | None = None) -> typer.Typer:
