@@ -20,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from copterlab.estimation import estimator_init, new_estimator_state, pack_estimator  # noqa: E402
 from copterlab.estimation.layout import EO_SIZE  # noqa: E402
+from copterlab.estimation.registry import estimator_names  # noqa: E402
 from copterlab.estimation.step import estimator_step  # noqa: E402
 from copterlab.jit import njit  # noqa: E402  (copterlab first: numba's cache folder)
 from copterlab.sensors import (  # noqa: E402
@@ -74,7 +75,7 @@ def main() -> None:
     p = load_profile("pixhawk")
     SP = pack_sensors(p, dt=DT, seed=1)
     Y, _ = sensors_replay(X, XD, SP, new_sensor_state(SP), new_measurements(SP), 0)
-    for kind in ("truth", "complementary", "ekf"):
+    for kind in estimator_names():
         EP = pack_estimator(kind, SP, p)
 
         def run(EP=EP):

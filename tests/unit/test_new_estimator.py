@@ -131,3 +131,15 @@ def test_registering_an_estimator_salts_the_cache_key_and_the_dispatch():
         jit._SALT.update(salt)
     assert jit._KernelCache(fn)._index_key((), _Codegen()) == key0
     assert registry.dispatch_source() == src0
+
+
+def test_the_contributing_example_is_the_dummy_module():
+    """docs/contributing.md's worked example ("An estimator") is the code of
+    tests/unit/dummy_estimator.py, line for line (its docstrings aside)."""
+    doc = (HERE.parents[1] / "docs" / "contributing.md").read_text()
+    block = doc.split("## An estimator", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    module = {line.strip() for line in (HERE / "dummy_estimator.py").read_text().splitlines()}
+    code = [line.strip() for line in block.splitlines()
+            if line.strip() and not line.strip().startswith("#")]
+    assert len(code) > 10
+    assert [line for line in code if line not in module] == []

@@ -104,3 +104,17 @@ def test_an_unknown_estimator_option_lists_the_registered_ones():
     with pytest.raises(InputError, match=r"--estimator: unknown estimator 'ukf' \(one of "
                                          r"truth, complementary, ekf\)"):
         resolve_sensing("pixhawk", "ukf")
+
+
+def test_the_contributing_example_is_a_board(tmp_path):
+    """docs/contributing.md's worked example ("A sensor profile") is a board: loaded from
+    a temporary folder, with its own estimator."""
+    from pathlib import Path
+
+    doc = (Path(__file__).parents[2] / "docs" / "contributing.md").read_text()
+    block = doc.split("## A sensor profile", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
+    f = tmp_path / "my-board.toml"
+    f.write_text(block)
+    s = resolve_sensing(str(f))
+    assert (s.name, s.estimator) == ("my-board", "complementary")
+    assert s.profile.sensors == ("gyro", "accel", "baro")
