@@ -107,6 +107,17 @@ class GeneratedModule:
         self._module = module
         return module
 
+    def forward(self, module_name: str, names: tuple[str, ...]) -> Callable[[str], object]:
+        """A registry module's ``__getattr__``: its attributes ``names`` are the generated
+        module's of those names (read when a compiled caller is compiled, so a kind
+        registered before then is in them)."""
+        def __getattr__(name: str):
+            if name in names:
+                return getattr(self.module(), name)
+            raise AttributeError(f"module {module_name!r} has no attribute {name!r}")
+
+        return __getattr__
+
 
 def register(table: MutableMapping, name: str, entry, *, what: str,
              code_of: Callable[[object], int], refs: Iterable[str],

@@ -5,14 +5,12 @@ a fresh process (registration is process-wide) with its own numba cache folder."
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
 import sys
 from pathlib import Path
 
 import numba
 import pytest
+from kind_helpers import cache_key, run_fresh
 
 HERE = Path(__file__).parent
 
@@ -54,11 +52,7 @@ print(json.dumps(out))
 
 
 def _fly(cache: Path, register: bool) -> dict:
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
-    r = subprocess.run([sys.executable, "-c", _FLY.format(here=str(HERE), register=register)],
-                       capture_output=True, text=True, env=env, timeout=1200)
-    assert r.returncode == 0, r.stderr
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    return run_fresh(_FLY.format(here=str(HERE), register=register), cache)
 
 
 @pytest.mark.slow
@@ -88,25 +82,19 @@ def test_registering_an_estimator_salts_the_cache_key_and_the_dispatch():
     from copterlab.estimation import registry
     from copterlab.estimation.layout import EP_KIND, KINDS, pack_estimator
     from copterlab.estimation.registry import EstimatorKind, register_estimator
+    from copterlab.estimation.step import truth_step
     from copterlab.sensors import load_profile, pack_sensors
     from copterlab.sim.loop.sensing import resolve_sensing
 
-    class _Codegen:
-        def magic_tuple(self):
-            return ("machine",)
-
     saved, salt = dict(registry.ESTIMATORS), dict(jit._SALT)
-    from copterlab.estimation.step import truth_step
-
-    fn = getattr(truth_step, "py_func", truth_step)
-    key0 = jit._KernelCache(fn)._index_key((), _Codegen())
+    key0 = cache_key(truth_step)
     src0 = registry.dispatch_source()
     sys.path.insert(0, str(HERE))
     try:
         import dummy_estimator
 
         dummy_estimator.register()
-        assert jit._KernelCache(fn)._index_key((), _Codegen()) != key0
+        assert cache_key(truth_step) != key0
         src = registry.dispatch_source()
         assert src != src0 and "if kind == 90:" in src and "mirror_step" in src
         assert "mirror_init" in src
@@ -129,7 +117,7 @@ def test_registering_an_estimator_salts_the_cache_key_and_the_dispatch():
         registry.DISPATCH.clear()
         jit._SALT.clear()
         jit._SALT.update(salt)
-    assert jit._KernelCache(fn)._index_key((), _Codegen()) == key0
+    assert cache_key(truth_step) == key0
     assert registry.dispatch_source() == src0
 
 

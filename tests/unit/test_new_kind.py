@@ -5,14 +5,12 @@ in a fresh process (registration is process-wide) with its own numba cache folde
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
 import sys
 from pathlib import Path
 
 import numba
 import pytest
+from kind_helpers import cache_key, run_fresh
 
 HERE = Path(__file__).parent
 
@@ -50,11 +48,7 @@ print(json.dumps(out))
 
 
 def _fly(cache: Path, register: bool) -> dict:
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
-    r = subprocess.run([sys.executable, "-c", _FLY.format(here=str(HERE), register=register)],
-                       capture_output=True, text=True, env=env, timeout=1200)
-    assert r.returncode == 0, r.stderr
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    return run_fresh(_FLY.format(here=str(HERE), register=register), cache)
 
 
 @pytest.mark.slow
@@ -81,20 +75,15 @@ def test_registering_a_kind_salts_the_cache_key_and_the_dispatch():
     from copterlab.control import registry
     from copterlab.control.cascade import cascade_kind_step
 
-    class _Codegen:
-        def magic_tuple(self):
-            return ("machine",)
-
     saved, salt = dict(registry.CONTROLLERS), dict(jit._SALT)
-    fn = getattr(cascade_kind_step, "py_func", cascade_kind_step)
-    key0 = jit._KernelCache(fn)._index_key((), _Codegen())
+    key0 = cache_key(cascade_kind_step)
     src0 = registry.dispatch_source()
     sys.path.insert(0, str(HERE))
     try:
         import dummy_controller
 
         dummy_controller.register()
-        assert jit._KernelCache(fn)._index_key((), _Codegen()) != key0
+        assert cache_key(cascade_kind_step) != key0
         src = registry.dispatch_source()
         assert src != src0 and "if kind == 90:" in src and "mirror_step" in src
         assert registry.loop_controllers([90.0]) is True
@@ -109,4 +98,4 @@ def test_registering_a_kind_salts_the_cache_key_and_the_dispatch():
         registry.DISPATCH.clear()
         jit._SALT.clear()
         jit._SALT.update(salt)
-    assert jit._KernelCache(fn)._index_key((), _Codegen()) == key0
+    assert cache_key(cascade_kind_step) == key0

@@ -210,15 +210,8 @@ def dispatch_source() -> str:
 DISPATCH = GeneratedModule("controllers", dispatch_source)
 
 
-def dispatch_module():
-    """The generated dispatch module of the registered kinds (:data:`DISPATCH`)."""
-    return DISPATCH.module()
-
-
-def __getattr__(name: str):
-    if name in ("controller_step", "allocation_step"):
-        return getattr(DISPATCH.module(), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+dispatch_module = DISPATCH.module  # the generated module of the kinds registered now
+__getattr__ = DISPATCH.forward(__name__, ("controller_step", "allocation_step"))
 
 
 def controller_names() -> tuple[str, ...]:

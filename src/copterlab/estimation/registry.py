@@ -157,12 +157,5 @@ def dispatch_source() -> str:
 DISPATCH = GeneratedModule("estimators", dispatch_source)
 
 
-def dispatch_module():
-    """The generated dispatch module of the registered kinds (:data:`DISPATCH`)."""
-    return DISPATCH.module()
-
-
-def __getattr__(name: str):
-    if name in ("estimator_step", "estimator_init"):
-        return getattr(DISPATCH.module(), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+dispatch_module = DISPATCH.module  # the generated module of the kinds registered now
+__getattr__ = DISPATCH.forward(__name__, ("estimator_step", "estimator_init"))
