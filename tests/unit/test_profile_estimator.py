@@ -77,6 +77,9 @@ def test_a_bad_estimator_key_is_one_line_naming_the_file_and_the_key(tmp_path, v
         resolve_sensing(str(f))
     assert str(e.value) == f"{f}: {fragment}" + (
         " (sensors 'my-board' have baro, gyro)" if value == "ekf" else "")
+    # a bad file is refused even where --estimator names another kind
+    with pytest.raises(SensorError, match=f"{fragment[:25]}"):
+        resolve_sensing(str(f), "complementary")
 
 
 def test_a_non_string_estimator_key_is_refused(tmp_path):

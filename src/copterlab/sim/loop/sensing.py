@@ -85,13 +85,15 @@ def check_seed(seed) -> None:
 
 def default_estimator(profile: SensorProfile) -> str:
     """The estimator a profile flies by default: its own (the file's ``estimator``, a
-    registered kind: SensorError naming the file and the key otherwise); without one,
+    registered kind its sensors can feed: SensorError naming the file and the key
+    otherwise); without one,
     ``truth`` for an ideal profile, ``ekf`` with a gyro, an accelerometer and a GPS,
     ``complementary`` with a gyro, else ``truth``."""
     if profile.estimator is not None:
         if profile.estimator not in ESTIMATORS:
             raise SensorError("estimator", f"unknown estimator {profile.estimator!r} (one "
                               f"of {', '.join(ESTIMATORS)})", file=profile.file)
+        check_needs(profile.estimator, profile.sensors, profile.name, profile.file)
         return profile.estimator
     if profile.ideal:
         return "truth"
@@ -114,11 +116,12 @@ def resolve_sensing(sensors: str | Path | SensorProfile | None = None,
     if sensors is None:
         sensors = "ideal"
     profile = sensors if isinstance(sensors, SensorProfile) else load_profile(sensors)
-    kind = default_estimator(profile) if estimator is None else estimator
+    own = default_estimator(profile)  # checks the file's key even where --estimator wins
+    if estimator is not None:
+        check_needs(estimator, profile.sensors, profile.name)
+    kind = own if estimator is None else estimator
     if profile.ideal and kind == "truth":
         return None
-    check_needs(kind, profile.sensors, profile.name,
-                None if estimator is not None else profile.file)
     return Sensing(profile, kind)
 
 
