@@ -131,3 +131,34 @@ def test_the_contributing_example_is_the_dummy_module():
             if line.strip() and not line.strip().startswith("#")]
     assert len(code) > 10
     assert [line for line in code if line not in module] == []
+
+
+def test_the_generated_dispatch_passes_the_truth_and_marks_an_unknown_kind():
+    """Through the generated dispatch: ``truth`` is the true state itself; a kind no entry
+    has (not one pack_estimator can pack) writes a NaN estimate, as an unknown controller
+    kind commands NaN, rather than passing the truth off as an estimate."""
+    import numpy as np
+
+    from copterlab.estimation import estimator_init, estimator_replay, new_estimator_state
+    from copterlab.estimation.layout import EP_KIND, XE_SIZE, pack_estimator
+    from copterlab.sensors import (
+        load_profile,
+        new_measurements,
+        new_sensor_state,
+        pack_sensors,
+        sensors_replay,
+    )
+    from sensor_helpers import path_truth
+
+    _, X, XD = path_truth(0.05, 1e-3)
+    p = load_profile("pixhawk")
+    SP = pack_sensors(p, dt=1e-3, seed=1)
+    Y, _ = sensors_replay(X, XD, SP, new_sensor_state(SP), new_measurements(SP), 0)
+    EP = pack_estimator("truth", SP, p)
+    es = new_estimator_state()
+    estimator_init(EP, es, X[0], 0.0)
+    XE, _ = estimator_replay(X, Y, EP, es, 0)
+    assert np.array_equal(XE, X[:, :XE_SIZE])
+    EP[EP_KIND] = 55.0
+    XE, _ = estimator_replay(X, Y, EP, new_estimator_state(), 0)
+    assert np.isnan(XE).all()
