@@ -224,6 +224,47 @@ def test_a_run_without_a_board_writes_no_estimator_topics(tmp_path):
     assert np.all(u.get_dataset("vehicle_local_position").data["eph"] == 0.0)
 
 
+def test_the_estimate_is_where_px4_logs_it_and_the_truth_in_groundtruth(tmp_path):
+    """As PX4's simulation logs them: vehicle_local_position, vehicle_attitude and
+    vehicle_angular_velocity carry the estimator's state (what a log viewer plots as the
+    vehicle's), the *_groundtruth topics the true state; a run on the true state has
+    only the first."""
+    from copterlab.airframe import load_airframe
+    from copterlab.frames import euler_to_quat
+
+    c = _columns()
+    c["est_pos_n_m"] = c["pos_n_m"] + 0.3
+    c["est_vel_d_m_s"] = c["vel_d_m_s"] - 0.05
+    c["est_roll_rad"] = np.full_like(c["time_s"], 0.1)
+    c["est_q_rad_s"] = np.full_like(c["time_s"], 0.02)
+    run_ulog(c, load_airframe("tricopter")).write(tmp_path / "b.ulg")
+    u = pyulog.ULog(str(tmp_path / "b.ulg"))
+    lp = u.get_dataset("vehicle_local_position").data
+    gt = u.get_dataset("vehicle_local_position_groundtruth").data
+    np.testing.assert_allclose(lp["x"], c["est_pos_n_m"], rtol=1e-6)
+    np.testing.assert_allclose(gt["x"], c["pos_n_m"], atol=1e-7)
+    np.testing.assert_allclose(lp["vz"], c["est_vel_d_m_s"], rtol=1e-6)
+    np.testing.assert_allclose(gt["z"], c["pos_d_m"], rtol=1e-6)
+    assert np.all(gt["eph"] == 0.0) and np.all(lp["eph"] > 0.0)
+    att = u.get_dataset("vehicle_attitude").data
+    q = euler_to_quat(0.1, 0.0, 0.0)
+    for i in range(4):
+        np.testing.assert_allclose(att[f"q[{i}]"], q[i], atol=1e-7)
+    assert np.all(u.get_dataset("vehicle_attitude_groundtruth").data["q[0]"] == 1.0)
+    np.testing.assert_allclose(u.get_dataset("vehicle_angular_velocity").data["xyz[1]"], 0.02,
+                               rtol=1e-6)
+    for name in px4.GROUNDTRUTH:  # the same message, under its own name
+        fmt = px4.FORMATS[name + "_groundtruth"]
+        assert [f.name for f in fmt.fields] == [f.name for f in px4.FORMATS[name].fields]
+
+    ideal = {k: v for k, v in c.items() if not k.startswith(("est_", "sd_", "innov_",
+                                                              "test_"))}
+    run_ulog(ideal, load_airframe("tricopter")).write(tmp_path / "i.ulg")
+    names = {d.name for d in pyulog.ULog(str(tmp_path / "i.ulg")).data_list}
+    assert "vehicle_local_position" in names
+    assert not any(n.endswith("_groundtruth") for n in names)
+
+
 # ---------------------------------------------------------------------------
 # the seed missions on pixhawk-rtk (slow: each flies a whole mission)
 @pytest.mark.slow

@@ -355,13 +355,20 @@ _MSGS["sensor_baro"] = """
         uint32 error_count
     """
 
-# written only for a run with a board (its estimator's columns; the GPS and barometer
-# samples of --log-sensors)
+
+# PX4's simulation logs the true state in topics of the same messages named *_groundtruth
+GROUNDTRUTH = ("vehicle_local_position", "vehicle_attitude", "vehicle_angular_velocity")
+
+# written only for a run with a board (its estimator's columns, the truth beside them; the
+# GPS and barometer samples of --log-sensors)
 BOARD_TOPICS = ("estimator_innovations", "estimator_innovation_test_ratios",
-                "estimator_status", "sensor_gps", "sensor_baro")
+                "estimator_status", "sensor_gps", "sensor_baro") + tuple(
+                    name + "_groundtruth" for name in GROUNDTRUTH)
 
 FORMATS: dict[str, MessageFormat] = {name: MessageFormat.px4(name, text)
                                      for name, text in _MSGS.items()}
+FORMATS.update({name + "_groundtruth": MessageFormat.px4(name + "_groundtruth", _MSGS[name])
+                for name in GROUNDTRUTH})
 
 # constants of the v1.15 messages that copterlab writes
 ARMING_STATE_DISARMED = 1

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from copterlab import logschema as ls
 from copterlab.airframe.model import Airframe
 from copterlab.errors import InputError
 from copterlab.io import px4_msgs as px4
@@ -370,28 +371,16 @@ def _build(cols: dict, airframe: Airframe, s: dict, gains, samples: dict) -> ULo
     yaw = run.col("yaw_rad") if run.has("yaw_rad") else np.arctan2(
         2 * (run.q[:, 0] * run.q[:, 3] + run.q[:, 1] * run.q[:, 2]),
         1 - 2 * (run.q[:, 2] ** 2 + run.q[:, 3] ** 2))
-    alt = -pos[:, 2]
+    truth = {"pos": pos, "vel": vel, "acc": acc, "omega": omega, "q": run.q, "yaw": yaw}
+    est = _estimate(run)
+    # the estimate where PX4 logs its EKF's (a run with a board), the true state in the
+    # *_groundtruth topics PX4's simulation logs beside them; on the true state (no
+    # board) the two are the same and only the first is written
+    seen = truth if est is None else est
     eph, epv, evh, evv = _accuracies(run)
-    topic("vehicle_local_position", _ts(run, {
-        "timestamp_sample": t_us, "xy_valid": one, "z_valid": one, "v_xy_valid": one,
-        "v_z_valid": one, "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
-        "delta_xy": np.zeros((n, 2)), "xy_reset_counter": z, "delta_z": z,
-        "z_reset_counter": z, "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2],
-        "z_deriv": vel[:, 2], "delta_vxy": np.zeros((n, 2)), "vxy_reset_counter": z,
-        "delta_vz": z, "vz_reset_counter": z, "ax": acc[:, 0], "ay": acc[:, 1],
-        "az": acc[:, 2], "heading": yaw, "heading_var": z, "unaided_heading": yaw,
-        "delta_heading": z, "heading_reset_counter": z, "heading_good_for_control": one,
-        "tilt_var": z, "xy_global": one, "z_global": one, "ref_timestamp": np.zeros(n),
-        "ref_lat": np.full(n, HOME_LAT_DEG), "ref_lon": np.full(n, HOME_LON_DEG),
-        "ref_alt": np.full(n, HOME_ALT_M), "dist_bottom": alt, "dist_bottom_var": z,
-        "dist_bottom_valid": one, "dist_bottom_sensor_bitfield": z, "eph": eph, "epv": epv,
-        "evh": evh, "evv": evv, "dead_reckoning": ~one, "vxy_max": z, "vz_max": z,
-        "hagl_min": z, "hagl_max": z}))
-    topic("vehicle_attitude", _ts(run, {
-        "timestamp_sample": t_us, "q": run.q, "delta_q_reset": np.zeros((n, 4)),
-        "quat_reset_counter": z}))
-    topic("vehicle_angular_velocity", _ts(run, {
-        "timestamp_sample": t_us, "xyz": omega, "xyz_derivative": _derivative(omega, run.t)}))
+    _state_topics(topic, run, seen, (eph, epv, evh, evv), "")
+    if est is not None:
+        _state_topics(topic, run, truth, (z, z, z, z), "_groundtruth")
     f_b = _rotate_to_body(run.q, acc - np.array([0.0, 0.0, G0]))
     dt_us = int(np.median(np.diff(t_us.astype(np.int64)))) if n > 1 else 0
     topic("sensor_combined", _ts(run, {
@@ -571,6 +560,54 @@ class UlogExport:
     exit_status: str
     n_samples: int
     duration_s: float
+
+
+_EST = ls.EST_POS_NED + ls.EST_VEL_NED + ls.EST_EULER + ls.EST_RATES_B
+
+
+def _estimate(run: _Run) -> dict | None:
+    """The estimator's state (the log's ``est_*`` columns: a run with a board), in the
+    shape of the truth's; None for a run on the true state."""
+    if not run.has(*_EST):
+        return None
+    from copterlab.frames import euler_to_quat
+
+    e = run.vec(*_EST)
+    q = np.array([euler_to_quat(r, p_, y) for r, p_, y in e[:, 6:9]]).reshape(-1, 4)
+    vel = e[:, 3:6]
+    return {"pos": e[:, 0:3], "vel": vel, "acc": _derivative(vel, run.t), "omega": e[:, 9:12],
+            "q": q, "yaw": e[:, 8]}
+
+
+def _state_topics(topic, run: _Run, st: dict, acc: tuple, suffix: str) -> None:
+    """vehicle_local_position, vehicle_attitude and vehicle_angular_velocity of the state
+    ``st`` (the estimate, or with ``suffix`` "_groundtruth" the truth); ``acc`` the
+    accuracies eph, epv, evh, evv."""
+    n, t_us = run.n, run.t_us
+    z, one = np.zeros(n), np.ones(n, dtype=bool)
+    pos, vel, a, yaw = st["pos"], st["vel"], st["acc"], st["yaw"]
+    eph, epv, evh, evv = acc
+    topic("vehicle_local_position" + suffix, _ts(run, {
+        "timestamp_sample": t_us, "xy_valid": one, "z_valid": one, "v_xy_valid": one,
+        "v_z_valid": one, "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
+        "delta_xy": np.zeros((n, 2)), "xy_reset_counter": z, "delta_z": z,
+        "z_reset_counter": z, "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2],
+        "z_deriv": vel[:, 2], "delta_vxy": np.zeros((n, 2)), "vxy_reset_counter": z,
+        "delta_vz": z, "vz_reset_counter": z, "ax": a[:, 0], "ay": a[:, 1],
+        "az": a[:, 2], "heading": yaw, "heading_var": z, "unaided_heading": yaw,
+        "delta_heading": z, "heading_reset_counter": z, "heading_good_for_control": one,
+        "tilt_var": z, "xy_global": one, "z_global": one, "ref_timestamp": np.zeros(n),
+        "ref_lat": np.full(n, HOME_LAT_DEG), "ref_lon": np.full(n, HOME_LON_DEG),
+        "ref_alt": np.full(n, HOME_ALT_M), "dist_bottom": -pos[:, 2], "dist_bottom_var": z,
+        "dist_bottom_valid": one, "dist_bottom_sensor_bitfield": z, "eph": eph, "epv": epv,
+        "evh": evh, "evv": evv, "dead_reckoning": ~one, "vxy_max": z, "vz_max": z,
+        "hagl_min": z, "hagl_max": z}))
+    topic("vehicle_attitude" + suffix, _ts(run, {
+        "timestamp_sample": t_us, "q": st["q"], "delta_q_reset": np.zeros((n, 4)),
+        "quat_reset_counter": z}))
+    topic("vehicle_angular_velocity" + suffix, _ts(run, {
+        "timestamp_sample": t_us, "xyz": st["omega"],
+        "xyz_derivative": _derivative(st["omega"], run.t)}))
 
 
 def _accuracies(run: _Run) -> tuple[np.ndarray, ...]:
