@@ -48,6 +48,10 @@ def tricopter_trim(tricopter):
 # here, in one place, with each entry's reason; a test may also carry
 # `@pytest.mark.slow` itself (the doc test, the endurance flight, a matrix cell).
 SLOW: dict[str, str] = {
+    "tests/unit/test_compile_notice.py::test_a_cold_check_env_says_it_compiles":
+        "compiles the environment's kernels cold in a fresh process",
+    "tests/unit/test_compile_notice.py::test_a_cold_montecarlo_says_it_compiles":
+        "compiles a Monte Carlo's kernels cold in a fresh process",
     "tests/unit/test_compile.py": "cold compiles in fresh processes and caches",
     "tests/unit/test_batch_input.py::test_bench_reports_every_key_from_one_run":
         "a whole `copterlab bench`, its cold first fly included",

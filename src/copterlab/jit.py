@@ -373,3 +373,67 @@ def cache_state(what: str = "fly") -> tuple[bool | None, str]:
         return False, f"cold: {len(missing)} of {len(listed)} {what} kernels not cached " \
                       f"({', '.join(missing[:3])}{', …' if len(missing) > 3 else ''})"
     return True, f"warm: the {len(listed)} kernels of {what} are cached"
+
+
+# what each command's notice calls the kernels it compiles
+_NOTICE_WHAT = {"fly": "flight", "montecarlo": "Monte Carlo", "sweep": "sweep",
+                "env": "environment"}
+_ANNOUNCED: set[str] = set()  # the notices this process has said (once each)
+
+
+def compile_notice(what: str = "fly") -> str:
+    """The one line said on stderr when numba starts compiling ``what``'s kernels, with
+    the time the last cold compile of ``what`` took on this machine when one was
+    recorded (:func:`record_compile`; for ``fly``, :data:`DEFAULT_COMPILE_S` before)."""
+    d = _cache_dir()
+    value = _read_json(d.parent / _TIMES if d else None).get(what)
+    known = isinstance(value, int | float) and not isinstance(value, bool) and value > 0
+    about = (f"about {expected_compile_s(what):.0f} s" if known or what == "fly"
+             else "this takes a while")
+    return (f"copterlab: compiling the {_NOTICE_WHAT.get(what, what)} kernels — first run "
+            f"only, {about}; later runs load them from the cache")
+
+
+def say_compile_notice(what: str = "fly", stream=None) -> bool:
+    """Write :func:`compile_notice` on ``stream`` (default: ``sys.stderr`` as it is
+    now, so a live progress display that redirects stderr prints it above itself),
+    once per process and ``what``; True when it was written now. Plain text, whether
+    or not the stream is a terminal, and no ``warnings``: a test run with
+    ``-W error``, or gymnasium's ``check_env``, which reports problems as warnings,
+    would read it as a failure."""
+    import sys
+
+    if what in _ANNOUNCED:
+        return False
+    _ANNOUNCED.add(what)
+    out = sys.stderr if stream is None else stream
+    try:
+        out.write(compile_notice(what) + "\n")
+        out.flush()
+    except (OSError, ValueError, AttributeError):  # a closed or missing stderr
+        pass
+    return True
+
+
+@contextmanager
+def announce_compiles(what: str = "fly", *, announce: bool = True, record: bool = True,
+                      on_start: Callable[[], None] | None = None,
+                      on_end: Callable[[], None] | None = None,
+                      stream=None) -> Iterator[CompileWatch]:
+    """``with announce_compiles("montecarlo") as w: ...`` — :func:`watch_compiles` that,
+    with ``announce``, says :func:`compile_notice` (:func:`say_compile_notice`) as
+    numba starts its first compilation inside the block. Nothing is said when
+    everything loads from the cache: numba sends no compile event then. With
+    ``record``, what compiled is kept afterwards (:func:`record_compile`; not when the
+    block raised: an interrupted compile's time is no estimate)."""
+
+    def started() -> None:
+        if announce:
+            say_compile_notice(what, stream)
+        if on_start is not None:
+            on_start()
+
+    with watch_compiles(started, on_end) as watch:
+        yield watch
+    if record:
+        record_compile(what, watch)

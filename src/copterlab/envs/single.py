@@ -14,6 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from copterlab.envs.fleet import Fleet
+from copterlab.envs.notice import EnvCompiles
 from copterlab.envs.task import DEFAULT_DT_CONTROL, Task, check_actions, make_task
 
 
@@ -47,10 +48,12 @@ class CopterEnv(gym.Env[np.ndarray, np.ndarray]):
                  wind=None, dt_control: float = DEFAULT_DT_CONTROL,
                  episode_s: float | None = None, action: str = "rates",
                  randomize: dict | None = None, render_mode: str | None = None) -> None:
-        self.task = make_task(task, airframe=airframe, sensors=sensors, wind=wind,
-                              dt_control=dt_control, episode_s=episode_s, action=action,
-                              randomize=randomize)
-        self.fleet = Fleet(self.task, 1)
+        self._compiles = EnvCompiles()  # says so when the kernels compile (a cold cache)
+        with self._compiles():
+            self.task = make_task(task, airframe=airframe, sensors=sensors, wind=wind,
+                                  dt_control=dt_control, episode_s=episode_s,
+                                  action=action, randomize=randomize)
+            self.fleet = Fleet(self.task, 1)
         self.observation_space, self.action_space = task_spaces(self.task)
         self.render_mode = render_mode
         self._running = False
@@ -59,7 +62,8 @@ class CopterEnv(gym.Env[np.ndarray, np.ndarray]):
               ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode (``seed`` reseeds the environment's generator)."""
         super().reset(seed=seed)
-        self.fleet.reset_vehicle(0, self.np_random)
+        with self._compiles():
+            self.fleet.reset_vehicle(0, self.np_random)
         self._running = True
         return self.fleet.observations()[0], scalar_infos(self.fleet.infos(), 0)
 
@@ -69,7 +73,12 @@ class CopterEnv(gym.Env[np.ndarray, np.ndarray]):
             raise gym.error.ResetNeeded("step: the episode has ended (or never started); "
                                         "call reset() first")
         a = check_actions(action, 1, self.task.n_act)
-        r, te, tr = self.fleet.step(a)
+        if self._compiles.open:
+            with self._compiles():
+                r, te, tr = self.fleet.step(a)
+            self._compiles.done()
+        else:
+            r, te, tr = self.fleet.step(a)
         self._running = not (te[0] or tr[0])
         return (self.fleet.observations()[0], float(r[0]), bool(te[0]), bool(tr[0]),
                 scalar_infos(self.fleet.infos(), 0))

@@ -21,6 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from copterlab.envs.fleet import Fleet
+from copterlab.envs.notice import EnvCompiles
 from copterlab.envs.single import task_spaces
 from copterlab.envs.task import DEFAULT_DT_CONTROL, check_actions, make_task
 from copterlab.errors import InputError
@@ -60,10 +61,12 @@ class CopterVectorEnv(VectorEnv):
                  sensors: str = "ideal", wind=None, dt_control: float = DEFAULT_DT_CONTROL,
                  episode_s: float | None = None, action: str = "rates",
                  randomize: dict | None = None, render_mode: str | None = None) -> None:
-        self.task = make_task(task, airframe=airframe, sensors=sensors, wind=wind,
-                              dt_control=dt_control, episode_s=episode_s, action=action,
-                              randomize=randomize)
-        self.fleet = Fleet(self.task, num_envs)
+        self._compiles = EnvCompiles()  # says so when the kernels compile (a cold cache)
+        with self._compiles():
+            self.task = make_task(task, airframe=airframe, sensors=sensors, wind=wind,
+                                  dt_control=dt_control, episode_s=episode_s,
+                                  action=action, randomize=randomize)
+            self.fleet = Fleet(self.task, num_envs)
         self.num_envs = self.fleet.n
         self.single_observation_space, self.single_action_space = task_spaces(self.task)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -80,8 +83,9 @@ class CopterVectorEnv(VectorEnv):
         if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
             self._np_random, self._np_random_seed = seeding.np_random(int(seed))
         mask = reset_mask(options, self.num_envs)
-        for i in np.flatnonzero(mask):
-            self._reset_one(int(i), seeds[i])
+        with self._compiles():
+            for i in np.flatnonzero(mask):
+                self._reset_one(int(i), seeds[i])
         self._autoreset[mask] = False
         return self.fleet.observations(), self._infos()
 
@@ -98,7 +102,13 @@ class CopterVectorEnv(VectorEnv):
         again = np.flatnonzero(self._autoreset)
         for i in again:
             self._reset_one(int(i))
-        r, te, tr = self.fleet.step(a, ~self._autoreset if again.size else None)
+        active = ~self._autoreset if again.size else None
+        if self._compiles.open:
+            with self._compiles():
+                r, te, tr = self.fleet.step(a, active)
+            self._compiles.done()
+        else:
+            r, te, tr = self.fleet.step(a, active)
         self._autoreset = te | tr
         return self.fleet.observations(), r, te, tr, self._infos()
 

@@ -123,17 +123,35 @@ def compiling_label(what: str = "fly") -> str:
             f"{expected_compile_s(what):.0f} s")
 
 
+def bar_says_compiling(progress_given: bool, stderr_is_terminal: bool) -> bool:
+    """Whether a progress display already says that numba compiles: only a bar drawn
+    on a terminal does (rich draws nothing live elsewhere), so without one — ``--json``,
+    a library call, stderr into a file or a pipe — the one-line notice is said instead
+    (:func:`copterlab.jit.say_compile_notice`)."""
+    return progress_given and stderr_is_terminal
+
+
 @contextmanager
 def compile_aware_progress(progress: Callable[[float, float, str], None] | None,
-                           label: str, what: str = "fly") -> Iterator[Callable | None]:
+                           label: str, what: str = "fly",
+                           announce: bool | None = None) -> Iterator[Callable | None]:
     """Yields ``step(done, total)`` that reports ``progress(done, total, label)``; while
     numba compiles kernels inside the block (a cold cache), the label is
     :func:`compiling_label` instead, so the bar does not sit frozen at 0 unexplained.
-    Afterwards what was compiled is recorded (:func:`copterlab.jit.record_compile`: the
-    next estimate, and the warm-cache check of ``doctor``). Without ``progress`` it
-    yields None and only watches and records."""
-    from copterlab.jit import record_compile, watch_compiles
+    When numba starts compiling and no bar on a terminal says so (``announce``, by
+    default :func:`bar_says_compiling` is false), the one line of
+    :func:`copterlab.jit.compile_notice` goes to stderr. Afterwards what was compiled
+    is recorded (:func:`copterlab.jit.record_compile`: the next estimate, and the
+    warm-cache check of ``doctor``). Without ``progress`` it yields None and only
+    watches, announces and records."""
+    import sys
 
+    from copterlab.jit import announce_compiles
+
+    if announce is None:
+        isatty = getattr(sys.stderr, "isatty", None)
+        announce = not bar_says_compiling(progress is not None,
+                                          bool(isatty and isatty()))
     at = [0.0, 1.0]
     step = hooks = None
     if progress is not None:
@@ -145,9 +163,9 @@ def compile_aware_progress(progress: Callable[[float, float, str], None] | None,
 
         hooks = (lambda: progress(at[0], at[1], compiling_label(what)),
                  lambda: progress(at[0], at[1], label))
-    with watch_compiles(*(hooks or ())) as watch:
+    with announce_compiles(what, announce=announce, on_start=hooks and hooks[0],
+                           on_end=hooks and hooks[1]):
         yield step
-    record_compile(what, watch)
 
 
 def replay(*, run_dir: Path) -> tuple[list[Path], Path, dict[str, str]]:

@@ -27,8 +27,13 @@ def run_study_folder(*, study, kind: str, out: Path | None = None, chunk: int = 
         f"{kind}-{study.mission}-{study.airframe}-{_time.strftime('%Y%m%d-%H%M%S')}")
     if out is None or not resume:
         check_writable_parent(out_dir, kind="folder")
-    res = run_study(study, out_dir, chunk_size=chunk, resume=resume, scheduler=scheduler,
-                    progress=progress)
+    from copterlab.jit import announce_compiles
+
+    # the samples' bar counts samples and cannot say that the first chunk compiles: the
+    # one line does, on a terminal or not (kernels compiled by dask workers are theirs)
+    with announce_compiles(kind):
+        res = run_study(study, out_dir, chunk_size=chunk, resume=resume,
+                        scheduler=scheduler, progress=progress)
     # phase one: the results (written by run_study) and their summary; phase two: the
     # figures, whose failure keeps the study (summary.json's "artifacts" table says so)
     s = res.summary()
