@@ -109,3 +109,26 @@ def test_a_flight_with_its_logs_imports_no_plotting_or_pandas(tmp_path):
                        timeout=600)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"
+
+
+def test_the_cli_fly_no_plots_imports_no_plotting_or_pandas(tmp_path):
+    """`copterlab fly --no-plots` itself (the command, its progress bar and its printed
+    summary, not only the library calls above) imports no plotting library nor pandas."""
+    code = (
+        "import sys\n"
+        "from copterlab.cli import main\n"
+        "sys.argv = ['copterlab', 'fly', 'hover', '--no-plots', '--out', "
+        f"{str(tmp_path / 'r')!r}]\n"
+        "try:\n"
+        "    main()\n"
+        "except SystemExit as e:\n"
+        "    code = e.code\n"
+        "print(code, sorted(m for m in ('pandas', 'matplotlib', 'plotly')"
+        " if m in sys.modules))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "0 []"
+    assert (tmp_path / "r" / "summary.json").is_file()
+    assert not (tmp_path / "r" / "report.html").exists()
