@@ -384,13 +384,16 @@ _ANNOUNCED: set[str] = set()  # the notices this process has said (once each)
 def compile_notice(what: str = "fly") -> str:
     """The one line said on stderr when numba starts compiling ``what``'s kernels, with
     the time the last cold compile of ``what`` took on this machine when one was
-    recorded (:func:`record_compile`; for ``fly``, :data:`DEFAULT_COMPILE_S` before)."""
+    recorded (:func:`record_compile`; for ``fly``, :data:`DEFAULT_COMPILE_S` before).
+    It starts "[copterlab]", not "copterlab:", the prefix of the one error line a
+    refused or failed command prints: a notice is no error, and the tests that look
+    for exactly one such line must not count it."""
     d = _cache_dir()
     value = _read_json(d.parent / _TIMES if d else None).get(what)
     known = isinstance(value, int | float) and not isinstance(value, bool) and value > 0
     about = (f"about {expected_compile_s(what):.0f} s" if known or what == "fly"
              else "this takes a while")
-    return (f"copterlab: compiling the {_NOTICE_WHAT.get(what, what)} kernels — first run "
+    return (f"[copterlab] compiling the {_NOTICE_WHAT.get(what, what)} kernels — first run "
             f"only, {about}; later runs load them from the cache")
 
 

@@ -86,14 +86,14 @@ def kernels(tmp_path):
 def test_a_cold_study_says_so_once_and_a_warm_one_says_nothing(kernels):
     _, cold = _run(kernels, "montecarlo")
     # no time measured yet for this command: no number is made up
-    assert cold == ("copterlab: compiling the Monte Carlo kernels — first run only, this "
+    assert cold == ("[copterlab] compiling the Monte Carlo kernels — first run only, this "
                     "takes a while; later runs load them from the cache\n")
     _, warm = _run(kernels, "montecarlo")
     assert warm == ""
     for f in (kernels / "copterlab" / "numba" / "abc").rglob("*.nb[ic]"):
         f.unlink()  # cold again: now with the time the first cold run took here
     _, again = _run(kernels, "montecarlo")
-    assert again == (f"copterlab: compiling the Monte Carlo kernels — first run only, about "
+    assert again == (f"[copterlab] compiling the Monte Carlo kernels — first run only, about "
                      f"{_times(kernels)['montecarlo']:.0f} s; later runs load them from "
                      "the cache\n")
 
@@ -104,7 +104,7 @@ def test_fly_with_its_bar_on_a_pipe_says_so_in_one_line(kernels):
     from copterlab.jit import DEFAULT_COMPILE_S
 
     out, cold = _run(kernels, "fly-bar")
-    assert cold == (f"copterlab: compiling the flight kernels — first run only, about "
+    assert cold == (f"[copterlab] compiling the flight kernels — first run only, about "
                     f"{DEFAULT_COMPILE_S:.0f} s; later runs load them from the cache\n")
     assert out["labels"][0] == "flying" and any("compiling" in x for x in out["labels"])
     out, warm = _run(kernels, "fly-bar")
@@ -113,7 +113,7 @@ def test_fly_with_its_bar_on_a_pipe_says_so_in_one_line(kernels):
 
 def test_an_environment_says_so_once_and_records_its_compiles_together(kernels):
     out, cold = _run(kernels, "env")
-    assert cold.startswith("copterlab: compiling the environment kernels — first run only")
+    assert cold.startswith("[copterlab] compiling the environment kernels — first run only")
     assert cold.count("\n") == 1
     assert out["open"] is False
     assert [tuple(k) for k in out["kernels"]] == [("kernels_under_test", "first"),
@@ -162,7 +162,7 @@ def test_a_cold_check_env_says_it_compiles(tmp_path):
                          env=_cold_env(tmp_path), timeout=900)
     assert res.returncode == 0, res.stderr
     lines = [x for x in res.stderr.splitlines() if "compiling the" in x]
-    assert lines and lines[0].startswith("copterlab: compiling the environment kernels")
+    assert lines and lines[0].startswith("[copterlab] compiling the environment kernels")
     assert len(lines) == 1 and res.stdout == ""
 
 
@@ -173,5 +173,5 @@ def test_a_cold_montecarlo_says_it_compiles(tmp_path):
                          timeout=900, cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     lines = [x for x in res.stderr.splitlines() if "compiling the" in x]
-    assert lines == ["copterlab: compiling the Monte Carlo kernels — first run only, this "
+    assert lines == ["[copterlab] compiling the Monte Carlo kernels — first run only, this "
                      "takes a while; later runs load them from the cache"]
