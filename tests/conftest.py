@@ -52,6 +52,8 @@ SLOW: dict[str, str] = {
         "compiles the environment's kernels cold in a fresh process",
     "tests/unit/test_compile_notice.py::test_a_cold_montecarlo_says_it_compiles":
         "compiles a Monte Carlo's kernels cold in a fresh process",
+    "tests/unit/test_compile_notice.py::test_a_cold_fly_into_a_pipe_says_it_compiles":
+        "compiles a flight's kernels cold in a fresh process",
     "tests/unit/test_compile.py": "cold compiles in fresh processes and caches",
     "tests/unit/test_batch_input.py::test_bench_reports_every_key_from_one_run":
         "a whole `copterlab bench`, its cold first fly included",

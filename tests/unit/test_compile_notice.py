@@ -175,3 +175,15 @@ def test_a_cold_montecarlo_says_it_compiles(tmp_path):
     lines = [x for x in res.stderr.splitlines() if "compiling the" in x]
     assert lines == ["[copterlab] compiling the Monte Carlo kernels — first run only, this "
                      "takes a while; later runs load them from the cache"]
+
+
+def test_a_cold_fly_into_a_pipe_says_it_compiles(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "copterlab", "fly", "hover", "--no-plots",
+                          "--out", str(tmp_path / "run")], capture_output=True, text=True,
+                         env=_cold_env(tmp_path), timeout=900, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    lines = [x for x in res.stderr.splitlines() if "compiling the" in x]
+    assert len(lines) == 1
+    assert lines[0].startswith("[copterlab] compiling the flight kernels — first run only, "
+                               "about ")
+    assert "[copterlab]" not in res.stdout  # the notice is on stderr only
