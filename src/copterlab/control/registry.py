@@ -106,7 +106,7 @@ def _build_lqr(airframe, gains, dt, dt_c, mode, options):
     from copterlab.control.lqr import LS_SIZE, design_lqr
 
     C, info = design_lqr(airframe, dt_ctrl=dt_c, weights=options.get("lqr_weights"),
-                         mode=mode)
+                         mode=mode, hover_thrust=gains.hover_thrust)
     return C, np.zeros(LS_SIZE), info
 
 
@@ -128,6 +128,12 @@ def _pid_mask() -> np.ndarray:
     return cascade_dynamic_mask()
 
 
+def _lqr_mask() -> np.ndarray:
+    from copterlab.control.lqr import lqr_dynamic_mask
+
+    return lqr_dynamic_mask()
+
+
 CONTROLLERS: dict[str, ControllerKind] = {
     "pid": ControllerKind("pid", "cascaded PID: position → velocity → attitude → rate",
                           _build_pid, _pid_size, "control/gains/<airframe>.toml or default.toml",
@@ -135,7 +141,7 @@ CONTROLLERS: dict[str, ControllerKind] = {
                           step="copterlab.control.cascade:cascade_kind_step", always=True),
     "lqr": ControllerKind("lqr", "LQR with integral action on the hover linearization",
                           _build_lqr, _lqr_size, "control/gains/<airframe>.toml (rate, delay)",
-                          code="copterlab.control.lqr:CTRL_LQR",
+                          _lqr_mask, code="copterlab.control.lqr:CTRL_LQR",
                           step="copterlab.control.lqr:lqr_kind_step", wrench_out=False),
     "command": ControllerKind("command", "an outside command held in the controller state "
                               "(control/command.py; packed by the envs, not flown by name)",
