@@ -182,7 +182,10 @@ def test_cli_stops_with_exit_3_and_a_one_line_reason(flown, guard):
     r, run_dir = flown[guard]
     assert r.exception is None or isinstance(r.exception, SystemExit), r.exception
     assert r.exit_code == 3, (r.exit_code, r.stderr)
-    lines = r.stderr.strip().splitlines()
+    # these flights fly before a guard stops them: on a cold numba cache (a fresh clone,
+    # CI) the first of them compiles and says so in its own ``[copterlab] compiling …``
+    # line (issue 33); the guard's reason is the one ``copterlab:`` line besides it
+    lines = [ln for ln in r.stderr.strip().splitlines() if not ln.startswith("[copterlab] ")]
     assert len(lines) == 1, r.stderr
     assert lines[0].startswith(f"copterlab: flight stopped: {guard} at t = ")
     assert f"(partial log in {run_dir})" in lines[0]
