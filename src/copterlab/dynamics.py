@@ -672,7 +672,12 @@ def rotor_air_states(x: np.ndarray, P: np.ndarray) -> np.ndarray:
     state x (columns ``RA_*``), computed as the derivative computes them. For reporting
     and checks (``RA_VRS``: the vortex-ring model's weight, > 0 inside its region)."""
     nr = count(P, P_N_ROTORS)
-    out = np.full((nr, RA_SIZE), np.nan)
+    # np.empty and a loop, not np.full: numba's np.full (with the np.empty under it) is
+    # ~0.3 s of a cold fly's compile for this one array (docs/performance.md, issue 33)
+    out = np.empty((nr, RA_SIZE))
+    for i in range(nr):
+        for j in range(RA_SIZE):
+            out[i, j] = np.nan
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_rotmat_scalar(
         x[IDX_QUAT], x[IDX_QUAT + 1], x[IDX_QUAT + 2], x[IDX_QUAT + 3])
     an = x[IDX_VEL] - P[P_WIND]
@@ -721,7 +726,12 @@ def vortex_ring_weights(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     model's weight λ at the inflow's root (``rotor_air_states``' ``RA_VRS``; 0 outside
     its region and for models other than ``bem``), with the wind packed in ``P``."""
     nr = count(P, P_N_ROTORS)
-    out = np.zeros((X.shape[0], nr))
+    # np.empty and a loop, not np.zeros: numba's np.zeros compiles its zero fill (~0.8 s
+    # of a cold fly's compile with the np.empty under it; docs/performance.md, issue 33)
+    out = np.empty((X.shape[0], nr))
+    for k in range(X.shape[0]):
+        for i in range(nr):
+            out[k, i] = 0.0
     if int(P[aero_base(P) + A_MODEL]) != MODEL_BEM:
         return out
     for k in range(X.shape[0]):
