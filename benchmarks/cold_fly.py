@@ -7,7 +7,8 @@ shared machine's drifting load falls on both alike.
 
 Each tree runs as ``PYTHONPATH=<src> python -m copterlab fly <mission> --json --out …``
 (default mission ``path``, figures and report included as a user's first run has them).
-Printed per run: wall time of the process, the flight's own ``compile_s`` and
+Printed per run: wall time and CPU time (user + system, the prewarm helper included) of
+the process, the flight's own ``compile_s`` and
 ``flight_wall_s`` (its --json), and the load average; then the medians and the ratio
 new/base. ``--json FILE`` keeps every run.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -32,13 +34,18 @@ def cold_fly(src: Path, args: list[str]) -> dict:
         cmd = [sys.executable, "-m", "copterlab", "fly", *args, "--json", "--out",
                str(Path(tmp) / "run")]
         load0 = os.getloadavg()[0]
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         p = subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, text=True)
         wall = time.perf_counter() - t0
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # user + system CPU of the process and of the children it waited for (the prewarm
+    # helper): what `/usr/bin/time -f '%U %S'` reports, less sensitive to the load
+    cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
     if p.returncode not in (0, 1):
         raise SystemExit(f"{src}: copterlab fly failed ({p.returncode}):\n{p.stderr[-2000:]}")
     s = json.loads(p.stdout)
-    return {"wall_s": wall, "compile_s": s.get("compile_s"),
+    return {"wall_s": wall, "cpu_s": cpu, "compile_s": s.get("compile_s"),
             "flight_wall_s": s.get("flight_wall_s"), "load_before": round(load0, 2),
             "load_after": round(os.getloadavg()[0], 2)}
 
@@ -62,16 +69,18 @@ def main() -> int:
         for name in order:
             r = cold_fly(trees[name], args)
             runs[name].append(r)
-            print(f"{name:4s} round {i + 1}: {r['wall_s']:6.1f} s wall, "
+            print(f"{name:4s} round {i + 1}: {r['wall_s']:6.1f} s wall, {r['cpu_s']:6.1f} s CPU, "
                   f"{r['compile_s']:6.1f} s compiling, {r['flight_wall_s']:5.2f} s flying "
                   f"(load {r['load_before']} → {r['load_after']})", flush=True)
-    med = {n: {k: statistics.median(r[k] for r in rs) for k in ("wall_s", "compile_s")}
+    med = {n: {k: statistics.median(r[k] for r in rs) for k in ("wall_s", "cpu_s", "compile_s")}
            for n, rs in runs.items()}
     loads = [r[k] for rs in runs.values() for r in rs for k in ("load_before", "load_after")]
     print(f"medians of {ns.rounds}: base {med['base']['wall_s']:.1f} s wall "
-          f"({med['base']['compile_s']:.1f} s compiling), new {med['new']['wall_s']:.1f} s "
-          f"({med['new']['compile_s']:.1f} s); new/base: wall "
-          f"{med['new']['wall_s'] / med['base']['wall_s']:.2f}, compile "
+          f"({med['base']['cpu_s']:.1f} s CPU, {med['base']['compile_s']:.1f} s compiling), "
+          f"new {med['new']['wall_s']:.1f} s ({med['new']['cpu_s']:.1f} s CPU, "
+          f"{med['new']['compile_s']:.1f} s); new/base: wall "
+          f"{med['new']['wall_s'] / med['base']['wall_s']:.2f}, CPU "
+          f"{med['new']['cpu_s'] / med['base']['cpu_s']:.2f}, compile "
           f"{med['new']['compile_s'] / med['base']['compile_s']:.2f}; load average "
           f"{min(loads)}–{max(loads)}")
     if ns.json:
