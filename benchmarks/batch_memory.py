@@ -1,12 +1,16 @@
-"""Peak memory of a summary-only batch of 100 000 vehicles (the issue's ≤ 1 GB).
+"""Peak memory of a batch of 100 000 vehicles without a log (issue 33: ≤ 40 MiB of
+resident-set growth summary-only; an earlier issue's ≤ 1 GB with the bundles).
 
     python benchmarks/batch_memory.py [--n 100000] [--duration 0.05]
+    python benchmarks/batch_memory.py --summary-only [--chunk 4096]
 
 Flies ``n`` tricopters (mass, thrust-coefficient scale, a rate gain and the wind
 seed overridden per vehicle) for ``duration`` seconds of the hover mission with
 light turbulence, and reports the process's peak resident set size before and
 after (``resource.getrusage``, Linux: KiB), the batch's result arrays
 (``nbytes``), and the time. The peak after minus before is what the batch added.
+``--summary-only`` keeps only the summaries, the vehicles' bundles built a chunk
+(``--chunk``) at a time (``run_plan(summary_only=True)``).
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=100_000)
     ap.add_argument("--duration", type=float, default=0.05)
+    ap.add_argument("--summary-only", action="store_true")
+    ap.add_argument("--chunk", type=int, default=None)
     args = ap.parse_args()
     from copterlab.airframe import load_airframe
     from copterlab.missions import parse_wind_spec
@@ -46,12 +52,15 @@ def main() -> None:
     before = _peak_mib()
     t0 = time.perf_counter()
     r = simulate_batch(a, "hover", n=n, overrides=ov, duration_s=args.duration,
-                       wind=parse_wind_spec("light"))
+                       wind=parse_wind_spec("light"), summary_only=args.summary_only,
+                       chunk=args.chunk)
     wall = time.perf_counter() - t0
     after = _peak_mib()
     held = sum(v.nbytes for v in vars(r).values() if isinstance(v, np.ndarray))
     held += sum(v.nbytes for v in ov.values())
-    print(f"n = {n}, {args.duration} s each, light turbulence: {wall:.2f} s wall")
+    mode = (f"summary-only, chunks of {args.chunk or 'default'}" if args.summary_only
+            else "bundles kept")
+    print(f"n = {n}, {args.duration} s each, light turbulence, {mode}: {wall:.2f} s wall")
     print(f"peak RSS before the batch {before:.0f} MiB, after {after:.0f} MiB "
           f"(the batch added {after - before:.0f} MiB)")
     print(f"result and override arrays: {held / 2**20:.1f} MiB")

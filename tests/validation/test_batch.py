@@ -198,6 +198,47 @@ def test_summary_only_batch_of_100k_fits_in_1gb(tri):
     assert np.isfinite(res.x_end).all()
 
 
+def test_summary_only_chunks_give_the_same_bits_as_one_kernel_call(tri):
+    """Vehicles flown a chunk at a time (the bundles built per chunk) and summary-only
+    (no bundles kept) give every vehicle's summary, status and charge used bit for bit as
+    one kernel call of the whole batch; a chunked full batch its bundles and final states
+    too. The vehicles differ (mass, a rate gain, the turbulence seed) and fly turbulence,
+    and 7 vehicles in chunks of 3 leave a last chunk of one."""
+    n = 7
+    rng = np.random.default_rng(4)
+    ov = {"mass_kg": tri.mass_kg * rng.uniform(0.9, 1.1, n),
+          "control.rate.roll.kp": rng.uniform(25.0, 35.0, n),
+          "wind.seed": np.arange(n, dtype=float)}
+    plan = plan_batch(tri, "hover", n=n, overrides=ov, duration_s=0.3,
+                      wind=parse_wind_spec("light"))
+    one = run_plan(plan)
+    assert one.info["wall_s"] > 0 and len(set(one.summary[:, core.SM_MAX_ALT_ERR])) == n
+    for chunk in (1, 3, 5):
+        s = run_plan(plan, summary_only=True, chunk=chunk)
+        assert s.bundles is None and s.x_end is None and s.states is None
+        assert s.summary.tobytes() == one.summary.tobytes(), chunk
+        assert s.status.tolist() == one.status.tolist()
+        assert np.array_equal(s.n_logged, one.n_logged)
+        assert (s.metrics()["battery_used_mah"].tobytes()
+                == one.metrics()["battery_used_mah"].tobytes())
+        full = run_plan(plan, chunk=chunk)
+        assert full.bundles.tobytes() == one.bundles.tobytes(), chunk
+        assert full.x_end.tobytes() == one.x_end.tobytes()
+    assert run_plan(plan, summary_only=True).nbytes < one.nbytes / 3
+
+
+@pytest.mark.parametrize("kw, rule", [
+    ({"chunk": 0}, "chunk: must be an integer >= 1"),
+    ({"chunk": 2.5}, "chunk: must be an integer >= 1"),
+    ({"summary_only": True, "log_every": 10}, "summary_only: a summary-only batch keeps no log"),
+])
+def test_bad_chunking_is_refused(tri, kw, rule):
+    from copterlab.errors import InputError
+
+    with pytest.raises(InputError, match=rule):
+        simulate_batch(tri, "hover", n=3, duration_s=0.002, **kw)
+
+
 def test_plant_overrides_leave_the_controller_nominal(tri):
     """mass, inertia and rotor coefficients are plant values: the packed controller (its mass,
     inertia, rotor torque coefficients, allocation) stays the nominal airframe's, as in a Monte

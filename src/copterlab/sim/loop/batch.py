@@ -187,7 +187,8 @@ class BatchResult:
     state_names: tuple[str, ...]
     overrides: dict[str, np.ndarray]
     summary: np.ndarray  # (n, SM_SIZE): a view of the bundles' summary rows
-    x_end: np.ndarray  # (n, n_states): a view of the bundles' states
+    x_end: np.ndarray | None  # (n, n_states): a view of the bundles' states (None:
+    #                           summary-only)
     n_logged: np.ndarray
     states: np.ndarray | None
     log_time_s: np.ndarray | None
@@ -195,6 +196,10 @@ class BatchResult:
     bundles: np.ndarray | None = None  # (bundle slots, n): every vehicle's final bundle
     layout: np.ndarray | None = None  # the bundle layout (L_* of copterlab.sim.loop.layout)
     ref: np.ndarray | None = None  # (n, n_log, REF_SIZE) with run_plan(log_reference=True)
+    # summary-only batches (run_plan(summary_only=True)), which keep no bundles: each
+    # vehicle's guard kind (GR_KIND) and, with propulsion, its final charge used (C)
+    guard_kind: np.ndarray | None = None
+    charge_used_c: np.ndarray | None = None
 
     def column(self, slot: int) -> np.ndarray:
         """Summary slot ``slot`` (an ``SM_*`` index of copterlab.sim.loop.layout) of every
@@ -207,8 +212,12 @@ class BatchResult:
         ("flew away", "flipped", "crashed", "rotor over-speed")."""
         codes = self.summary[:, SM_STATUS].astype(np.int64)
         names = [STATUS_NAMES.get(int(c), "?") for c in codes]
+        kinds = None
         if self.bundles is not None:
             kinds = self.bundles[int(self.layout[L_GR]) + GR_KIND].astype(np.int64)
+        elif self.guard_kind is not None:
+            kinds = self.guard_kind.astype(np.int64)
+        if kinds is not None:
             names = [GUARD_NAMES[int(k)] if c == STATUS_GUARD else nm
                      for nm, c, k in zip(names, codes, kinds, strict=True)]
         return np.array(names)
@@ -243,9 +252,11 @@ class BatchResult:
                                             S[:, core.SM_VZ_TOUCHDOWN], np.nan),
             "low_battery_latched": S[:, core.SM_LATCHED] > 0,
         }
-        if CHARGE_USED in self.state_names:
+        if self.x_end is not None and CHARGE_USED in self.state_names:
             out["battery_used_mah"] = coulomb_to_mah(
                 self.x_end[:, self.state_names.index(CHARGE_USED)])
+        elif self.charge_used_c is not None:
+            out["battery_used_mah"] = coulomb_to_mah(self.charge_used_c)
         return out
 
     def to_pandas(self):
@@ -262,7 +273,9 @@ class BatchResult:
     @property
     def nbytes(self) -> int:
         """Bytes held by the result's arrays."""
-        held = [self.bundles] if self.bundles is not None else [self.summary, self.x_end]
+        held = [self.bundles] if self.bundles is not None else [
+            a for a in (self.summary, self.x_end, self.guard_kind, self.charge_used_c)
+            if a is not None]
         arrs = [*held, self.n_logged, *self.overrides.values()]
         arrs += [a for a in (self.states, self.log_time_s, self.ref) if a is not None]
         return int(sum(a.nbytes for a in arrs))
@@ -289,7 +302,8 @@ def simulate_batch(airframe: Airframe, mission, *, n: int,
                    dt: float = DEFAULT_DT, duration_s: float | None = None, wind=None,
                    log_every: int | None = None, max_memory_bytes: int | None = None,
                    threads: int | None = None, sensing=None,
-                   sensor_seeds=None) -> BatchResult:
+                   sensor_seeds=None, summary_only: bool = False,
+                   chunk: int | None = None) -> BatchResult:
     """Fly ``n`` vehicles — ``airframe`` with per-vehicle ``overrides`` (name → array of
     length ``n``; names in this module's docstring) — on ``mission``, in parallel.
 
@@ -302,6 +316,8 @@ def simulate_batch(airframe: Airframe, mission, *, n: int,
     — raises :class:`copterlab.errors.InputError` before anything is compiled or
     allocated. ``threads`` caps the worker threads (default: numba's, one a core).
     ``sensing``/``sensor_seeds``: the flight board (:func:`plan_batch`).
+    ``summary_only``/``chunk``: keep only the summaries, and fly the vehicles that many
+    at a time (:func:`run_plan`).
     """
     import numba
 
@@ -309,68 +325,151 @@ def simulate_batch(airframe: Airframe, mission, *, n: int,
                                 or not 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
         raise InputError(f"threads: must be 1 … {numba.config.NUMBA_NUM_THREADS}, got "
                          f"{threads!r}")
+    if summary_only and log_every is not None:
+        raise InputError("summary_only: a summary-only batch keeps no log; not with "
+                         "log_every")
     plan = plan_batch(airframe, mission, n=n, overrides=overrides, controller=controller,
                       dt=dt, duration_s=duration_s, wind=wind, log_every=log_every,
                       max_memory_bytes=max_memory_bytes, sensing=sensing,
                       sensor_seeds=sensor_seeds)
     return run_plan(plan, threads=threads,
                     overrides={k: np.asarray(v, dtype=float)
-                               for k, v in (overrides or {}).items()})
+                               for k, v in (overrides or {}).items()},
+                    summary_only=summary_only, chunk=chunk)
+
+
+# vehicles a kernel call in a summary-only batch: its bundles (113 slots a tricopter) are
+# built a chunk at a time, ~3.7 MB, instead of ~90 MB for 100 000 vehicles at once
+SUMMARY_CHUNK = 4096
+
+
+def _vehicles(a: np.ndarray | None, lo: int, hi: int, n: int) -> np.ndarray | None:
+    """Vehicles ``lo:hi`` of a ``[slot, vehicle]`` array of ``n`` vehicles, C-contiguous
+    (one column: shared by every vehicle, passed as it is)."""
+    if a is None or n == 1 or a.shape[1] != n or (lo == 0 and hi == n):
+        return a
+    return np.ascontiguousarray(a[:, lo:hi])
 
 
 def batch_args(plan: BatchPlan, B_all: np.ndarray, X_log: np.ndarray, T_log: np.ndarray,
-               REF_log: np.ndarray, n_logged: np.ndarray) -> BatchArgs:
-    """The plan's arrays and the outputs ``B_all`` (final bundles), ``X_log``/``T_log``/
-    ``REF_log`` (logs) and ``n_logged`` as the batch kernel's one bundle
-    (:func:`copterlab.sim.loop.loopargs.build`)."""
-    return build(BatchArgs, L=plan.L, Q=plan.Q, x0=plan.x0, u0=plan.u0, cs0=plan.cs0,
-                 P=plan.P, C=plan.C, Rp=plan.Rp, E=plan.E, W=plan.W, G=plan.G,
-                 ov_tgt=plan.ov_tgt, ov_idx=plan.ov_idx, ov_op=plan.ov_op,
-                 ov_col=plan.ov_col, ov_val=plan.ov_val, B_all=B_all, X_log=X_log,
-                 T_log=T_log, REF_log=REF_log, n_logged=n_logged)
+               REF_log: np.ndarray, n_logged: np.ndarray, lo: int = 0,
+               hi: int | None = None) -> BatchArgs:
+    """The plan's arrays of vehicles ``lo:hi`` (default: all) and the outputs ``B_all``
+    (their final bundles), ``X_log``/``T_log``/``REF_log`` (logs) and ``n_logged`` as the
+    batch kernel's one bundle (:func:`copterlab.sim.loop.loopargs.build`). A chunk's arrays
+    are contiguous copies of the same dtypes and dimensions: one compiled kernel serves
+    every chunk size."""
+    n = plan.n
+    hi = n if hi is None else hi
+
+    def v(a):
+        return _vehicles(a, lo, hi, n)
+
+    return build(BatchArgs, L=plan.L, Q=v(plan.Q), x0=v(plan.x0), u0=v(plan.u0),
+                 cs0=plan.cs0, P=v(plan.P), C=v(plan.C), Rp=v(plan.Rp), E=v(plan.E),
+                 W=v(plan.W), G=plan.G, ov_tgt=plan.ov_tgt, ov_idx=plan.ov_idx,
+                 ov_op=plan.ov_op, ov_col=plan.ov_col, ov_val=v(plan.ov_val), B_all=B_all,
+                 X_log=X_log, T_log=T_log, REF_log=REF_log, n_logged=n_logged)
 
 
 def run_plan(plan: BatchPlan, *, threads: int | None = None,
              overrides: dict[str, np.ndarray] | None = None,
-             log_reference: bool = False) -> BatchResult:
+             log_reference: bool = False, summary_only: bool = False,
+             chunk: int | None = None) -> BatchResult:
     """Fly a validated :class:`BatchPlan` (the second half of :func:`simulate_batch`);
     with ``log_reference`` (and a log) the held reference is logged beside the states
-    (``BatchResult.ref``, (n, n_log, REF_SIZE))."""
+    (``BatchResult.ref``, (n, n_log, REF_SIZE)).
+
+    ``chunk``: vehicles a kernel call (default: all of them; ``SUMMARY_CHUNK`` with
+    ``summary_only``): each chunk's bundles are built, flown and read, then dropped.
+    ``summary_only`` keeps only the summary rows, the guard kinds and the charge used
+    (``bundles`` and ``x_end`` None): no log. Every vehicle flies the same bits whatever
+    the chunking (vehicles share nothing; ``tests/validation/test_batch.py``)."""
     import numba
 
     n, nx = plan.n, plan.x0.shape[0]
-    B_all = np.empty((int(plan.L[L_TOTAL]), n))  # [slot, vehicle]
+    if summary_only and plan.n_log > 0:
+        raise InputError("summary_only: a summary-only batch keeps no log; not with "
+                         "log_every")
+    if chunk is None:
+        chunk = SUMMARY_CHUNK if summary_only else n
+    if isinstance(chunk, bool) or not isinstance(chunk, int | np.integer) or chunk < 1:
+        raise InputError(f"chunk: must be an integer >= 1, got {chunk!r}")
+    chunk = min(int(chunk), n)
+    n_slots = int(plan.L[L_TOTAL])
+    o_sm, o_x, o_gr = int(plan.L[L_SM]), int(plan.L[L_X]), int(plan.L[L_GR])
+    i_charge = (plan.airframe.state_names.index(CHARGE_USED)
+                if CHARGE_USED in plan.airframe.state_names else None)
+
+    def logs(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if plan.n_log > 0:
+            X, T = np.full((m, plan.n_log, nx), np.nan), np.full((m, plan.n_log), np.nan)
+        else:
+            X, T = np.empty((0, 0, nx)), np.empty((0, 0))
+        if plan.n_log > 0 and log_reference:
+            R = np.full((m, plan.n_log, REF_SIZE), np.nan)
+        else:
+            R = np.empty((0, 0, REF_SIZE))
+        return X, T, R
+
+    whole = chunk == n
     n_logged = np.zeros(n, dtype=np.int64)
-    if plan.n_log > 0:
-        X_log = np.full((n, plan.n_log, nx), np.nan)
-        T_log = np.full((n, plan.n_log), np.nan)
+    if summary_only:
+        B_all = None
+        S = np.empty((n, SM_SIZE))
+        guard_kind = np.empty(n)
+        charge = np.empty(n) if i_charge is not None else None
+        X_log, T_log, REF_log = logs(0)
     else:
-        X_log = np.empty((0, 0, nx))
-        T_log = np.empty((0, 0))
-    if plan.n_log > 0 and log_reference:
-        REF_log = np.full((n, plan.n_log, REF_SIZE), np.nan)
-    else:
-        REF_log = np.empty((0, 0, REF_SIZE))
+        B_all = np.empty((n_slots, n))  # [slot, vehicle]
+        X_log, T_log, REF_log = logs(n)
     old = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(threads)
+    wall = 0.0
     try:
-        t0 = time.perf_counter()
-        batch_kernel(batch_args(plan, B_all, X_log, T_log, REF_log, n_logged),
-                     plan.n_steps, plan.log_every, plan.fix_inertia, plan.SP, plan.EP,
-                     **plan_loop_options(plan))
-        wall = time.perf_counter() - t0
+        for lo in range(0, n, chunk):
+            hi = min(n, lo + chunk)
+            if whole and B_all is not None:  # one call, written in place
+                B, X, T, R, nl = B_all, X_log, T_log, REF_log, n_logged
+            else:
+                B, nl = np.empty((n_slots, hi - lo)), np.zeros(hi - lo, dtype=np.int64)
+                X, T, R = (X_log, T_log, REF_log) if summary_only else logs(hi - lo)
+            t0 = time.perf_counter()
+            batch_kernel(batch_args(plan, B, X, T, R, nl, lo, hi), plan.n_steps,
+                         plan.log_every, plan.fix_inertia, _vehicles(plan.SP, lo, hi, n),
+                         plan.EP, **plan_loop_options(plan))
+            wall += time.perf_counter() - t0
+            if B is B_all:
+                continue
+            n_logged[lo:hi] = nl
+            if summary_only:
+                S[lo:hi] = B[o_sm : o_sm + SM_SIZE].T
+                guard_kind[lo:hi] = B[o_gr + GR_KIND]
+                if charge is not None:
+                    charge[lo:hi] = B[o_x + i_charge]
+            else:
+                B_all[:, lo:hi] = B
+                if plan.n_log > 0:
+                    X_log[lo:hi], T_log[lo:hi] = X, T
+                    if log_reference:
+                        REF_log[lo:hi] = R
         used = numba.get_num_threads()
     finally:
         numba.set_num_threads(old)
-    o_sm, o_x = int(plan.L[L_SM]), int(plan.L[L_X])
-    S = B_all[o_sm : o_sm + SM_SIZE].T
+    if not summary_only:
+        S = B_all[o_sm : o_sm + SM_SIZE].T
     steps = float(S[:, SM_STEPS].sum())
     info = {**plan.info, "airframe": plan.airframe.name, "dt_s": plan.dt,
             "n_steps": plan.n_steps, "threads": used, "wall_s": wall, "vehicle_steps": steps,
             "vehicle_steps_per_s": steps / wall if wall > 0 else math.inf}
     if overrides is None:
         overrides = {nm: plan.ov_val[c].copy() for c, nm in enumerate(plan.names)}
+    if summary_only:
+        return BatchResult(n=n, state_names=plan.airframe.state_names, overrides=overrides,
+                           summary=S, x_end=None, n_logged=n_logged, states=None,
+                           log_time_s=None, info=info, guard_kind=guard_kind,
+                           charge_used_c=charge)
     return BatchResult(n=n, state_names=plan.airframe.state_names, overrides=overrides,
                        summary=S, x_end=B_all[o_x : o_x + nx].T, n_logged=n_logged,
                        states=X_log if plan.n_log > 0 else None,
