@@ -318,6 +318,27 @@ class Mode:
                 "dominant_states": list(self.dominant_states)}
 
 
+# The stability derivatives a hover linearization names (Padfield's notation, per unit
+# mass or inertia, body axes u v w = FRD velocity, p q r body rates): (name, the row's
+# quantity, the column's, unit, meaning). Force rows are the body accelerations u̇ v̇ ẇ;
+# moment rows the angular accelerations ṗ q̇ ṙ.
+STABILITY_DERIVATIVES = (
+    ("X_u", "u", "u", "1/s", "surge damping (rotor H-force and body drag)"),
+    ("Y_v", "v", "v", "1/s", "sway damping"),
+    ("Z_w", "w", "w", "1/s", "heave damping (the rotors' inflow change, body drag)"),
+    ("X_w", "u", "w", "1/s", "surge from heave"),
+    ("Z_u", "w", "u", "1/s", "heave from surge (translational lift)"),
+    ("M_u", "q", "u", "rad/(m·s)", "pitch speed stability (flapping and H-force at the hubs)"),
+    ("L_v", "p", "v", "rad/(m·s)", "roll speed stability (dihedral effect)"),
+    ("N_w", "r", "w", "rad/(m·s)", "yaw from heave (the rotors' torque change)"),
+    ("L_p", "p", "p", "1/s", "roll damping"),
+    ("M_q", "q", "q", "1/s", "pitch damping"),
+    ("N_r", "r", "r", "1/s", "yaw damping"),
+)
+_BODY_ROW = {"u": ("vel", 0), "v": ("vel", 1), "w": ("vel", 2),
+             "p": ("rate", 0), "q": ("rate", 1), "r": ("rate", 2)}
+
+
 @dataclass(frozen=True, eq=False)
 class LinearModel:
     """δẋ = A δx + B δu, δy = C δx + D δu about the trim ``x0``, ``u0`` (output ``y0``).
@@ -493,10 +514,35 @@ class LinearModel:
         """Error state δx of full state(s) x, shape (n_x,) or (n_samples, n_x)."""
         return self._plant.error_of(np.asarray(x, dtype=float))
 
+    def stability_derivatives(self) -> dict[str, dict]:
+        """The aerodynamic (stability) derivatives of :data:`STABILITY_DERIVATIVES` read
+        from A in body axes: name → {"value", "unit", "meaning"}. The velocity block of A
+        is in NED; at the trim's attitude R (body → NED) the body one is Rᵀ A_vv R, and a
+        rate row's velocity columns are A_ωv R. Rotor speeds are states, so each is the
+        derivative at fixed rotor speed (the rotors' own lag is their own modes)."""
+        names = list(self.state_names)
+        iv = [names.index(n) for n in ("vel_n_m_s", "vel_e_m_s", "vel_d_m_s")]
+        iw = [names.index(n) for n in ("p_rad_s", "q_rad_s", "r_rad_s")]
+        from copterlab.frames import quat_to_rotmat
+
+        R = quat_to_rotmat(np.asarray(self.x0[6:10], dtype=float))
+        A = self.A
+        rows = {"vel": R.T @ A[np.ix_(iv, iv)] @ R, "rate": A[np.ix_(iw, iv)] @ R}
+        rate_rate = A[np.ix_(iw, iw)]
+        tiny = _ROUNDOFF * max(1.0, float(np.abs(A).max()))  # symmetry's exact zeros
+        out = {}
+        for name, row, col, unit, meaning in STABILITY_DERIVATIVES:
+            kind, i = _BODY_ROW[row]
+            ckind, j = _BODY_ROW[col]
+            value = float(rate_rate[i, j] if ckind == "rate" else rows[kind][i, j])
+            out[name] = {"value": 0.0 if abs(value) < tiny else value, "unit": unit,
+                         "meaning": meaning}
+        return out
+
     def to_dict(self) -> dict:
         """The model as a JSON-ready dict: A, B, C, D, the operating point (x0, u0, y0)
-        and the names, eigenvalues and modes, and the controllability and observability
-        tests."""
+        and the names, eigenvalues and modes, the controllability and observability
+        tests, and the stability derivatives."""
         ctrb = self.controllability()
         obsv = self.observability()
         return {
@@ -520,6 +566,7 @@ class LinearModel:
             "unobservable_eigenvalues": [[v.real, v.imag]
                                          for v in obsv["unobservable_eigenvalues"]],
             "obsv_rank": obsv["obsv_rank"],
+            "stability_derivatives": self.stability_derivatives(),
         }
 
 

@@ -730,3 +730,35 @@ def test_vortex_ring_flag_is_taken_in_the_recorded_wind(tri):
         assert np.all(c[n] == 0.0)
     for name, v in vortex_ring_columns(tri, calm.states, P).items():
         assert np.array_equal(c[name], v)
+
+
+@pytest.mark.parametrize("name", ["tricopter", "tricopter-as-published", "tricopter-mtu",
+                                  "tricopter-yang2014", "quad-x-f450", "quad-plus-f450"])
+def test_linearize_names_the_stability_derivatives(name):
+    """`linearize`'s stability derivatives (body axes, per unit mass or inertia): Z_w is
+    the closed-form heave damping over the mass; Z_u is 0 at hover (translational lift
+    grows with μ², no linear term); the rotors' H-force and flapping act at the hubs
+    above the centre of mass, so forward speed pitches the nose up (M_u > 0) and
+    rightward speed rolls left (L_v < 0), the rotorcraft's speed instability; on the
+    symmetric quads (level at trim) the sway and surge derivatives are one: Y_v = X_u and
+    L_v·I_xx = −M_u·I_yy, L_p·I_xx = M_q·I_yy."""
+    from copterlab.linearize import STABILITY_DERIVATIVES, linearize
+
+    af = load_airframe(name)
+    t = hover_trim(af)
+    d = {k: v["value"] for k, v in linearize(af, trim=t).stability_derivatives().items()}
+    assert set(d) == {row[0] for row in STABILITY_DERIVATIVES}
+    closed, _ = closed_form_heave_damping(af, t)
+    # the closed form is the NED vertical's; a tricopter trims banked by its tail's tilt,
+    # so its body w takes a sin²(bank) share of the sway damping (< 0.1 %)
+    level = name.startswith("quad")
+    assert d["Z_w"] == pytest.approx(-closed / af.mass_kg, rel=1e-6 if level else 1e-3)
+    assert d["Z_u"] == 0.0 and d["X_w"] == 0.0
+    assert d["M_u"] > 0.0 > d["L_v"]
+    assert d["X_u"] < 0.0 and d["Y_v"] < 0.0
+    assert d["L_p"] < 0.0 and d["M_q"] < 0.0 and d["N_r"] < 0.0
+    if name.startswith("quad"):
+        ixx, iyy = af.mass.inertia_kg_m2[0][0], af.mass.inertia_kg_m2[1][1]
+        assert d["Y_v"] == pytest.approx(d["X_u"], rel=1e-6)
+        assert d["L_v"] * ixx == pytest.approx(-d["M_u"] * iyy, rel=1e-5)  # Jacobian noise
+        assert d["L_p"] * ixx == pytest.approx(d["M_q"] * iyy, rel=1e-5)

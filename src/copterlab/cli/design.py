@@ -141,6 +141,13 @@ def linearize_cmd(
         else:
             c.print(f"transfer functions: {len(chans)} nonzero channels of minimal order up "
                     f"to {top} (--json prints their coefficients)")
+        t = Table(title="stability derivatives (body axes, per unit mass or inertia, "
+                        "fixed rotor speed)")
+        for col in ("derivative", "value", "unit", "what"):
+            t.add_column(col)
+        for name, v in d["stability_derivatives"].items():
+            t.add_row(name, f"{v['value']:+.4g}", v["unit"], v["meaning"])
+        c.print(t)
         ja = d["jacobian_agreement"]
         c.print(f"central vs five-point Jacobians: A {ja['A_rel_max']:.1e}, "
                 f"B {ja['B_rel_max']:.1e} (largest difference / largest entry)")
