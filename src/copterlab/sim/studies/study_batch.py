@@ -84,11 +84,13 @@ def _groups(runs: dict[int, object]) -> list[list[int]]:
 
 
 def evaluate_samples_batched(study, indices: list[int], *, threads: int | None = None,
-                             min_batch: int = 1) -> list[dict]:
+                             min_batch: int = 1, gains=None) -> list[dict]:
     """Fly the samples ``indices`` of ``study`` (a :class:`copterlab.sim.studies.sweep.Study`);
     one row per sample, equal to the per-sample path's row. Groups smaller than
     ``min_batch`` are flown with ``fly_mission`` (``backend`` says which path flew a
-    row)."""
+    row). ``gains``: the nominal cascade gains (a CascadeGains, e.g. from a ``--gains``
+    file; None: the airframe's shipped ones); not part of the study's JSON, so a run
+    folder written with other gains does not say so — library and benchmark use only."""
     from copterlab.airframe import load_airframe
     from copterlab.control.config import load_gains
     from copterlab.control.registry import build_controller
@@ -102,7 +104,7 @@ def evaluate_samples_batched(study, indices: list[int], *, threads: int | None =
     from copterlab.trim import hover_trim
 
     base = load_airframe(study.airframe)
-    gains0 = load_gains(base)
+    gains0 = load_gains(base) if gains is None else gains
     nominal = parameter_paths(base)
     mission = load_mission(study.mission)
     nominal_ctrl = None

@@ -1,0 +1,568 @@
+"""Disturbance rejection in Dryden turbulence, from the closed loop's sensitivity (layer 8).
+
+The question: for a seed mission in light or moderate turbulence, what position, speed
+and touchdown errors does the loop let through, what bandwidth would its specifications
+need, and what stops the loop from having it.
+
+**The gust path.** The wind enters the plant as a constant wind of the compiled loop
+(``W_CONST`` of :mod:`copterlab.missions.wind`), held over each controller period — the
+turbulence's time constants (τ = L/V ≥ 1 s at the seed missions' 1 m, ≥ 3 s) are three
+orders above the period. The closed-loop linearization of :mod:`copterlab.sim.analyses.
+analysis` (one controller period of the compiled loop at hover, the controller —
+PID or LQR — closed, motors, servo, rotor aerodynamics, body drag and sample-and-hold
+in it) with the wind as its input gives, for each NED axis k, the discrete transfer
+``H_k(e^{jωT})`` from the wind along k to the position error and to the velocity error
+along k. That is the product ``S·G_d`` of the loop's sensitivity and the plant's
+disturbance path.
+
+**The spectrum.** The Dryden forms of the compiled model (MIL-F-8785C low altitude,
+:mod:`copterlab.missions.wind`), in NED axes: north ``H_u`` (first order, L_h), east
+``H_v`` and down ``H_w`` (second order, L_h and L_v), ``τ = L / max(V, 1 m/s)`` with V
+the mission's speed and L at its altitude (floored at 10 ft). Driven by white noise of
+intensity π, their one-sided spectra (per rad/s, ``∫₀^∞ Φ dω = σ²``) are
+
+    Φ_u(ω) = σ² (2τ/π) / (1 + τ²ω²),    Φ_v(ω) = σ² (τ/π) (1 + 3τ²ω²) / (1 + τ²ω²)².
+
+**The error.** ``σ_e² = ∫₀^{π/T} |H(e^{jωT})|² Φ(ω) dω`` (the spectrum above the
+controller's Nyquist frequency is < 1e-7 of σ² and dropped), and its second moment
+``m₂ = ∫ ω² |H|² Φ dω`` gives the zero up-crossing rate ``ν₀ = √(m₂/m₀)/(2π)`` (Rice).
+The largest |e| over a window of T_w seconds, crossings of ±x counted as a Poisson
+process, has ``P(max|e| < x) = exp(−2 ν₀ T_w e^{−x²/2σ²})``; a specification over several
+windows (the two goto legs, the circle's two axes) multiplies them. The prediction of a
+specification is the 95th percentile of its value over turbulence seeds (the target of
+the seed study is a 95 % pass fraction) and the probability it passes. A touchdown is
+one instant: the speed is the final approach plus the vertical velocity error, Gaussian
+of σ_v. An rms over a window is σ, its 95th percentile σ √(1 + 1.645 √(2/N)) with N =
+2ν₀T_w independent half-cycles.
+
+**The bandwidth.** The disturbance path ``G_d`` of axis k is the translational one,
+``G_d(s) = a_k / (s (s + a_k))`` to the position (``a_k / (s + a_k)`` to the velocity),
+``a_k = ∂v̇_k/∂w_k`` the vehicle's own gust-force derivative per unit mass (the rotor drag
+and flapping, the heave damping and the body drag: ``−X_u``, ``−Y_v``, ``−Z_w``), read
+from the same linearization (Γ's velocity row over one period). The sensitivity is
+``S = H / G_d`` (→ 0 at low frequency: the integrators; → 1 at high: the loop does not
+act), and the loop's **gust-rejection bandwidth** ω_B the frequency where |S| first
+reaches 1/√2 (−3 dB) from below. The bandwidth a specification **requires** is found by
+scaling S in frequency, ``S_κ(ω) = S(ω/κ)`` (the same loop shape, every loop κ times
+faster), until the predicted 95th percentile meets the limit: ``ω_B,req = κ ω_B``.
+
+**The limits.** A required bandwidth is set against the cascade's ceilings, the rules
+the loop-shaping tuner enforces (:mod:`copterlab.sim.analyses.loopshape`): the innermost
+loop crosses over at most a decade above the motors' bandwidth 1/τ_m and below a fifth
+of the controller's Nyquist frequency, each outer loop at a third of its inner one. The
+position loop is one loop out of the thrust (vertical: velocity → collective) and three
+out of the rate loop (horizontal: velocity → attitude → rate), so its ceilings are
+``10/(3τ_m)`` and ``π f_c/15`` vertically, ``10/(27τ_m)`` and ``π f_c/135``
+horizontally. The authority: the 3σ gust's force ``m a_d 3σ_w`` against the thrust
+margin ``(T/W − 1) m g``, and the tilt ``atan(a_h 3σ_u / g)`` against the tilt limit. A
+specification that fails with its required bandwidth within every ceiling names the
+shipped **gains** as its limit (a faster design would pass).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from copterlab.airframe.model import IDX_POS, IDX_VEL, Airframe
+from copterlab.errors import InputError
+from copterlab.integrate import DEFAULT_DT
+
+AXES = ("north", "east", "down")
+COMPONENT = {"north": "u", "east": "v", "down": "w"}  # the Dryden filter of each NED axis
+P95 = 0.95
+Z95 = 1.6448536269514722  # one-sided 95 % point of the unit normal
+SQRT_HALF = math.sqrt(0.5)
+# the cascade's ceilings (the loop-shaping tuner's rules, copterlab.sim.analyses.loopshape)
+MOTOR_DECADE = 10.0  # the innermost loop: at most a decade above the motors' 1/τ
+NYQUIST_FIFTH = 5.0  # ... and below a fifth of the controller's Nyquist frequency
+SEPARATION = 3.0  # each outer loop at a third of its inner loop
+LOOPS_OUT = {"north": 3, "east": 3, "down": 1}  # position loop: loops out of the innermost
+
+
+# ---------------------------------------------------------------------------
+# The Dryden spectra of the compiled model
+# ---------------------------------------------------------------------------
+def dryden_psd(omega_rad_s: np.ndarray, sigma_m_s: float, length_m: float, speed_m_s: float,
+               order: int) -> np.ndarray:
+    """One-sided power spectral density (m²/s² per rad/s, ``∫₀^∞ Φ dω = σ²``) of the
+    compiled Dryden filter of ``order`` 1 (``H_u``) or 2 (``H_v``, ``H_w``) with scale
+    length ``length_m`` at ``speed_m_s`` (τ = L / max(V, 1 m/s), as
+    :func:`copterlab.missions.wind.wind_step` has it)."""
+    if order not in (1, 2):
+        raise ValueError(f"order: 1 or 2, got {order!r}")
+    tau = length_m / max(float(speed_m_s), 1.0)
+    x2 = (tau * np.asarray(omega_rad_s, dtype=float)) ** 2
+    s2 = float(sigma_m_s) ** 2
+    if order == 1:
+        return s2 * (2.0 * tau / math.pi) / (1.0 + x2)
+    return s2 * (tau / math.pi) * (1.0 + 3.0 * x2) / (1.0 + x2) ** 2
+
+
+def gust_spectrum(axis: str, omega_rad_s: np.ndarray, turbulence: str, *, altitude_m: float,
+                  speed_m_s: float) -> np.ndarray:
+    """Φ(ω) of the turbulence level ``turbulence`` ("light", "moderate") along NED
+    ``axis`` at ``altitude_m`` and ``speed_m_s`` (the compiled model's axes: north the
+    first-order u filter, east v and down w the second-order ones)."""
+    from copterlab.missions.wind import dryden_scales
+    from copterlab.missions.windspec import TURBULENCE_SIGMA
+
+    if turbulence not in TURBULENCE_SIGMA or turbulence == "none":
+        raise InputError(f"--wind: {turbulence!r} is not a turbulence level (light or "
+                         "moderate)")
+    sh, sv = TURBULENCE_SIGMA[turbulence]
+    lh, lv = dryden_scales(float(altitude_m))
+    if axis == "north":
+        return dryden_psd(omega_rad_s, sh, lh, speed_m_s, 1)
+    if axis == "east":
+        return dryden_psd(omega_rad_s, sh, lh, speed_m_s, 2)
+    return dryden_psd(omega_rad_s, sv, lv, speed_m_s, 2)
+
+
+# ---------------------------------------------------------------------------
+# Error statistics
+# ---------------------------------------------------------------------------
+def error_moments(omega_rad_s: np.ndarray, gain_sq: np.ndarray, psd: np.ndarray
+                  ) -> tuple[float, float]:
+    """(m₀, m₂): ``∫ |H|² Φ dω`` and ``∫ ω² |H|² Φ dω`` by the trapezoid rule on the
+    (increasing) grid ``omega_rad_s``; ``gain_sq`` is |H(jω)|² there."""
+    w = np.asarray(omega_rad_s, dtype=float)
+    f = np.asarray(gain_sq, dtype=float) * np.asarray(psd, dtype=float)
+    return float(np.trapezoid(f, w)), float(np.trapezoid(w * w * f, w))
+
+
+@dataclass(frozen=True)
+class Window:
+    """One stretch of a specification: the error of ``axis`` ("north", "east", "down"),
+    of ``output`` "pos" or "vel", over ``duration_s`` (0: one instant) at the mission's
+    ``speed_m_s`` and ``altitude_m``; ``scale`` multiplies the error (√2 for a
+    displacement from a starting error)."""
+
+    axis: str
+    output: str
+    duration_s: float
+    speed_m_s: float
+    altitude_m: float
+    scale: float = 1.0
+
+
+def max_quantile(stats: list[tuple[float, float]], q: float = P95) -> float:
+    """The ``q`` quantile of the largest |e| over several windows, each ``(σ, 2ν₀T_w)``
+    (σ of e, expected zero crossings in the window): ``Π exp(−n_i e^{−x²/2σ_i²}) = q``,
+    solved by bisection; never below the single-instant two-sided quantile of the
+    largest σ (a window too short to hold a crossing still has its start)."""
+    s_max = max(s for s, _ in stats)
+    if s_max <= 0.0:
+        return 0.0
+    from scipy.special import ndtri
+
+    floor = s_max * float(ndtri(0.5 + 0.5 * q))
+
+    def logp(x: float) -> float:
+        return -sum(n * math.exp(-x * x / (2.0 * s * s)) for s, n in stats if s > 0.0)
+
+    target = math.log(q)
+    lo, hi = 0.0, 20.0 * s_max
+    if logp(hi) < target:  # (cannot happen for n < e^200)
+        return hi
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if logp(mid) < target:
+            lo = mid
+        else:
+            hi = mid
+    return max(hi, floor)
+
+
+def max_pass_probability(stats: list[tuple[float, float]], limit: float) -> float:
+    """P(max |e| ≤ ``limit``) over the windows ``(σ, 2ν₀T_w)`` (:func:`max_quantile`)."""
+    from scipy.special import ndtr
+
+    s_max = max(s for s, _ in stats)
+    if s_max <= 0.0:
+        return 1.0
+    p = math.exp(-sum(n * math.exp(-limit * limit / (2.0 * s * s)) for s, n in stats
+                      if s > 0.0))
+    return min(p, float(2.0 * ndtr(limit / s_max) - 1.0))
+
+
+# ---------------------------------------------------------------------------
+# The closed loop's gust response
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GustLoop:
+    """The closed loop at hover with the wind as its input: per NED axis, the discrete
+    transfer from the wind along it to the position and velocity along it."""
+
+    airframe: str
+    controller: str
+    ts: float
+    omega_rad_s: np.ndarray  # the grid, 1e-4 rad/s … the controller's Nyquist frequency
+    H_pos: dict  # axis -> complex array on the grid (m per m/s)
+    H_vel: dict  # axis -> complex array (m/s per m/s)
+    gust_accel_per_s: dict  # axis -> a_k = ∂v̇_k/∂w_k (1/s)
+    spectral_radius: float
+
+    def sensitivity(self, axis: str) -> np.ndarray:
+        """S(e^{jωT}) = H_pos / G_d, G_d = a/(s(s + a)) (module docstring)."""
+        a = self.gust_accel_per_s[axis]
+        s = 1j * self.omega_rad_s
+        return self.H_pos[axis] * s * (s + a) / a
+
+    def disturbance_path(self, axis: str, output: str) -> np.ndarray:
+        """|G_d(jω)|² of the translational gust path to ``output`` ("pos" or "vel")."""
+        a = self.gust_accel_per_s[axis]
+        w = self.omega_rad_s
+        g2 = a * a / (w * w + a * a)
+        return g2 / (w * w) if output == "pos" else g2
+
+    def bandwidth(self, axis: str) -> float:
+        """ω_B: the first frequency where |S| reaches 1/√2 from below (rad/s; log-linear
+        interpolation on the grid); inf where it never does below Nyquist."""
+        return sensitivity_bandwidth(self.omega_rad_s, np.abs(self.sensitivity(axis)))
+
+
+def sensitivity_bandwidth(omega_rad_s: np.ndarray, s_abs: np.ndarray) -> float:
+    """The first frequency of the grid where ``s_abs`` = |S| reaches 1/√2 from below,
+    interpolated in log ω; inf where it stays below."""
+    w = np.asarray(omega_rad_s, dtype=float)
+    s = np.asarray(s_abs, dtype=float)
+    above = np.flatnonzero(s >= SQRT_HALF)
+    if above.size == 0:
+        return math.inf
+    i = int(above[0])
+    if i == 0:
+        return float(w[0])
+    lw0, lw1 = math.log(w[i - 1]), math.log(w[i])
+    f = (SQRT_HALF - s[i - 1]) / (s[i] - s[i - 1])
+    return float(math.exp(lw0 + f * (lw1 - lw0)))
+
+
+def _period_with_wind(airframe: Airframe, ctrl, ref: np.ndarray, u0, nx: int, ncs: int,
+                      nu_held: int, dt: float):
+    """One controller period of the compiled loop from the stacked state ``z`` with a
+    constant wind ``wind_ned`` (m/s) held over it (the wind of :func:`_period_jacobian`'s
+    period; the same stacking)."""
+    from copterlab.dynamics import pack_params
+    from copterlab.missions.reference import hold_reference
+    from copterlab.missions.wind import W_CONST, pack_wind
+    from copterlab.sim.loop.closed_loop import closed_loop_run, loop_setup, new_bundle
+
+    P = pack_params(airframe)
+    n = ctrl.ctrl_every
+    Rp = hold_reference(ref)
+
+    def period(z: np.ndarray, wind_ned: np.ndarray) -> np.ndarray:
+        from dataclasses import replace as dc_replace
+
+        W = pack_wind(None)
+        W[W_CONST : W_CONST + 3] = wind_ned
+        u_held = z[nx + ncs :].copy() if nu_held else u0
+        c = dc_replace(ctrl, state0=z[nx : nx + ncs].copy())
+        setup = loop_setup(x0=z[:nx].copy(), u0=u_held, P=P, ctrl=c, Rp=Rp, W=W, dt=dt)
+        bundle = new_bundle(setup)
+        closed_loop_run(setup, bundle, 0, n, n)
+        return np.concatenate([bundle.part("x"), bundle.part("controller_state"),
+                               bundle.part("u")[:nu_held]])
+
+    return period
+
+
+def gust_loop(airframe: Airframe, *, controller: str = "pid", gains=None,
+              dt: float = DEFAULT_DT, n_grid: int = 600) -> GustLoop:
+    """The closed loop of ``controller`` (with ``gains``; None: the shipped ones) at the
+    hover trim of the analyses (1 m, :data:`copterlab.trim.START_ALTITUDE_M`), in
+    position mode, with the constant wind as its input (module docstring)."""
+    from copterlab.control.cascade import REF_POS, REF_SIZE
+    from copterlab.control.linear import discrete_response
+    from copterlab.control.registry import build_controller
+    from copterlab.sim.analyses.analysis import START_ALTITUDE_M, _period_jacobian, at_hover
+    from copterlab.trim import hover_trim
+
+    trim = hover_trim(airframe, altitude_m=START_ALTITUDE_M)
+    ctrl = at_hover(airframe, build_controller(airframe, controller, dt=dt, mode="position",
+                                               gains=gains), trim, "position")
+    ref = np.zeros(REF_SIZE)
+    ref[REF_POS + 2] = -START_ALTITUDE_M
+    x0 = trim.state(altitude_m=START_ALTITUDE_M)
+    Phi, _, z0, keep, _ = _period_jacobian(airframe, ctrl, ref, x0, trim.inputs,
+                                           lambda C, r, v: (C, r), dt=dt)
+    nx, ncs = x0.size, ctrl.state0.size
+    nu_held = trim.inputs.size if airframe.has_propulsion else 0
+    period = _period_with_wind(airframe, ctrl, ref, trim.inputs, nx, ncs, nu_held, dt)
+    ts = ctrl.ctrl_every * dt
+    Pk = Phi[np.ix_(keep, keep)]
+    # the quaternion's norm is a mode at 1 that no input moves and no output sees
+    # (the minimal realization of discrete_response drops it); anything above is unstable
+    rho = float(np.max(np.abs(np.linalg.eigvals(Pk))))
+    if not rho < 1.0 + 1e-6:
+        raise InputError(f"--controller: the {controller} loop of {airframe.name} is not "
+                         f"stable at hover (spectral radius {rho:.6f}); no gust response")
+    w = np.geomspace(1e-4, math.pi / ts, n_grid)
+    H_pos, H_vel, acc = {}, {}, {}
+    hw = 1e-4  # m/s: the loop is linear to ~1e-9 here (central differences)
+    for k, axis in enumerate(AXES):
+        e = np.zeros(3)
+        e[k] = hw
+        Gw = (period(z0, e) - period(z0, -e)) / (2.0 * hw)
+        Gk = Gw[keep]
+        rows = {}
+        for name, idx in (("pos", IDX_POS + k), ("vel", IDX_VEL + k)):
+            c = np.zeros(z0.size)
+            c[idx] = 1.0
+            # discrete_response returns −c(zI − Φ)⁻¹Γ (a loop gain): negate for the transfer
+            rows[name] = -discrete_response(Pk, Gk, c[keep], 0.0, ts, w)
+        H_pos[axis], H_vel[axis] = rows["pos"], rows["vel"]
+        acc[axis] = float(Gw[IDX_VEL + k] / ts)
+        if not acc[axis] > 0.0:
+            raise InputError(f"--airframe: {airframe.name} has no gust force along {axis} "
+                             f"(∂v̇/∂w = {acc[axis]:.3g} 1/s): no disturbance path to rank")
+    return GustLoop(airframe.name, controller, ts, w, H_pos, H_vel, acc, rho)
+
+
+# ---------------------------------------------------------------------------
+# The seed missions' specifications
+# ---------------------------------------------------------------------------
+def spec_limits(mission) -> dict[str, float]:
+    """Each requirement's limit for ``mission`` (a :class:`copterlab.missions.Mission`):
+    the tolerances of its ``[requirements]`` table and its landing's touchdown limit."""
+    r = mission.requirements
+    out = {"hover_altitude_error_max": r.hover_altitude_error_max_m,
+           "hover_altitude_error_rms": r.hover_altitude_error_rms_m,
+           "circle_radius_error": r.circle_radius_error_m,
+           "circle_speed_error": r.circle_speed_error_m_s,
+           "cross_track_error": r.cross_track_error_m,
+           "yaw_error": math.degrees(r.yaw_error_rad),
+           "landing_drift": r.landing_drift_m,
+           "ground_contact_before_landing": 0.0,
+           "mission_completed": 0.0,
+           "max_tilt": math.degrees(r.max_tilt_rad) if r.max_tilt_rad is not None else 35.0}
+    if mission.land is not None:
+        out["touchdown_speed"] = mission.land.max_touchdown_m_s
+    return out
+
+
+def mission_windows(mission) -> dict[str, list[Window]]:
+    """The windows of each gust-limited specification of ``mission`` (module docstring):
+    hover altitude over each hover segment after ``settle_s``; cross-track over each goto
+    (the error across the leg: east for a leg flown north or south, north for one flown
+    east or west); the circle's radius and speed error over its full-speed time, half on
+    each horizontal axis (the radial and along-track directions turn through both); the
+    landing drift over the landing (√2 σ: a displacement from the error at its start);
+    the touchdown, one instant of the vertical velocity."""
+    from copterlab.missions import compile_mission
+    from copterlab.missions.mission import Circle, Goto, Hover, Land, Takeoff, Yaw
+
+    comp = compile_mission(mission, start_altitude_m=0.0)
+    req = mission.requirements
+    out: dict[str, list[Window]] = {}
+    alt = 1.0
+    heading = 0.0
+    for seg, (_, t0, t1) in zip(mission.segments, comp.segments, strict=True):
+        if isinstance(seg, Takeoff):
+            alt = seg.altitude_m
+        elif isinstance(seg, Hover) and math.isfinite(t1):
+            d = max(0.0, t1 - t0 - req.settle_s)
+            for name in ("hover_altitude_error_max", "hover_altitude_error_rms"):
+                out.setdefault(name, []).append(Window("down", "pos", d, 0.0, alt))
+        elif isinstance(seg, Yaw) and seg.angle_rad is not None:
+            heading += seg.angle_rad
+        elif isinstance(seg, Goto):
+            across = "east" if abs(math.cos(heading)) >= abs(math.sin(heading)) else "north"
+            out.setdefault("cross_track_error", []).append(
+                Window(across, "pos", t1 - t0, seg.speed_m_s, alt))
+        elif isinstance(seg, Circle):
+            d = max(0.0, t1 - t0 - 2.0 * seg.ramp_s)
+            a = seg.altitude_m if seg.altitude_m is not None else alt
+            for name, output in (("circle_radius_error", "pos"), ("circle_speed_error", "vel")):
+                out[name] = [Window(ax, output, 0.5 * d, seg.speed_m_s, a)
+                             for ax in ("north", "east")]
+        elif isinstance(seg, Land):
+            out["landing_drift"] = [Window(ax, "pos", t1 - t0, 0.0, 0.5 * alt, math.sqrt(2.0))
+                                    for ax in ("north", "east")]
+            out["touchdown_speed"] = [Window("down", "vel", 0.0, 0.0, 0.0)]
+    return out
+
+
+def _window_stats(loop: GustLoop, win: Window, turbulence: str, kappa: float = 1.0
+                  ) -> tuple[float, float]:
+    """(σ, 2ν₀T_w) of a window's error, the loop's sensitivity scaled κ× in frequency."""
+    w = loop.omega_rad_s
+    phi = gust_spectrum(win.axis, w, turbulence, altitude_m=win.altitude_m,
+                        speed_m_s=win.speed_m_s)
+    if kappa == 1.0:
+        H = loop.H_pos[win.axis] if win.output == "pos" else loop.H_vel[win.axis]
+        g2 = np.abs(H) ** 2
+    else:
+        s_abs = np.abs(loop.sensitivity(win.axis))
+        sk = np.interp(np.log(w / kappa), np.log(w), s_abs, left=s_abs[0], right=s_abs[-1])
+        g2 = sk ** 2 * loop.disturbance_path(win.axis, win.output)
+    m0, m2 = error_moments(w, g2, phi)
+    sigma = win.scale * math.sqrt(max(m0, 0.0))
+    nu0 = math.sqrt(max(m2, 0.0) / m0) / (2.0 * math.pi) if m0 > 0 else 0.0
+    return sigma, 2.0 * nu0 * win.duration_s
+
+
+def _predict(name: str, windows: list[Window], loop: GustLoop, turbulence: str,
+             limit: float, mission, kappa: float = 1.0) -> tuple[float, float, float]:
+    """(predicted 95th percentile, predicted pass probability, σ) of specification
+    ``name`` over its ``windows``."""
+    from scipy.special import ndtr
+
+    stats = [_window_stats(loop, win, turbulence, kappa) for win in windows]
+    if name == "touchdown_speed":
+        v0 = mission.land.final_approach_m_s
+        s = stats[0][0]
+        p = 1.0 if s == 0 else float(ndtr((limit - v0) / s))
+        return v0 + Z95 * s, p, s
+    if name == "hover_altitude_error_rms":
+        s = max(st[0] for st in stats)
+        n = min(st[1] for st in stats if st[1] > 0) if any(st[1] > 0 for st in stats) else 1.0
+        # the rms over a window: mean square σ², spread σ²√(2/N) over the N half-cycles
+        spread = math.sqrt(2.0 / max(n, 1.0))
+        p95 = s * math.sqrt(1.0 + Z95 * spread)
+        p = float(ndtr((limit * limit / (s * s) - 1.0) / spread)) if s > 0 else 1.0
+        return p95, p, s
+    return max_quantile(stats), max_pass_probability(stats, limit), max(st[0] for st in stats)
+
+
+def _required_kappa(name, windows, loop, turbulence, limit, mission) -> float:
+    """The frequency scale κ of the sensitivity at which the predicted 95th percentile
+    meets ``limit`` (bisection in log κ on [1e-3, 1e3]; inf where even 1e3 does not)."""
+    def f(k):
+        return _predict(name, windows, loop, turbulence, limit, mission, k)[0] - limit
+
+    lo, hi = -3.0, 3.0
+    if f(10.0 ** hi) > 0:
+        return math.inf
+    if f(10.0 ** lo) <= 0:
+        return 10.0 ** lo
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if f(10.0 ** mid) > 0:
+            lo = mid
+        else:
+            hi = mid
+    return 10.0 ** hi
+
+
+def _with_final_approach(mission, v_m_s: float):
+    """``mission`` with its landing's final approach speed ``v_m_s`` (the touchdown's
+    deterministic part, :func:`_predict`)."""
+    from dataclasses import replace as dc_replace
+
+    segs = list(mission.segments)
+    segs[-1] = dc_replace(segs[-1], final_approach_m_s=v_m_s)
+    return dc_replace(mission, segments=tuple(segs))
+
+
+def ceilings(airframe: Airframe, rate_hz: float) -> dict[str, dict[str, float]]:
+    """The position loop's bandwidth ceilings per axis (rad/s): ``motor`` (a decade
+    above 1/τ_m, a third per loop out) and ``nyquist`` (a fifth of π f_c, a third per loop
+    out), with τ_m and f_c (module docstring)."""
+    from copterlab.budget import motor_time_constant
+
+    tau = motor_time_constant(airframe)
+    out = {}
+    for axis in AXES:
+        k = SEPARATION ** LOOPS_OUT[axis]
+        out[axis] = {"motor": MOTOR_DECADE / tau / k, "nyquist": math.pi * rate_hz
+                     / NYQUIST_FIFTH / k, "motor_time_constant_s": tau}
+    return out
+
+
+def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
+                   turbulence: str = "light", gains=None, dt: float = DEFAULT_DT,
+                   loop: GustLoop | None = None, calm: dict | None = None) -> dict:
+    """The gust-rejection report of ``mission`` (a Mission or a built-in's name) flown by
+    ``controller`` on ``airframe`` in ``turbulence`` (module docstring).
+
+    Returns ``{"airframe", "mission", "controller", "turbulence", "axes", "specs"}``:
+    ``axes`` per NED axis the achieved bandwidth ω_B (rad/s), the gust-force derivative
+    a (1/s) and the ceilings; ``specs`` per gust-limited specification its limit, the
+    predicted σ, 95th percentile and pass probability, the required bandwidth (the
+    axis's ω_B × κ) and ``limit`` — None where the prediction passes, else what
+    prevents it ("motor time constant", "Nyquist", "thrust margin", "tilt limit",
+    "gains"). ``loop``: the :func:`gust_loop` of this airframe, controller and gains when
+    already built (it depends on neither the mission nor the level). ``calm``: each
+    specification's value in calm air (a flight without wind), the deterministic part the
+    gusts add to: the prediction is then calm + the gust part (a worst-case sum; the
+    probability is the gust part's within limit − calm); None: the gust part alone
+    (the touchdown's is the final approach speed either way)."""
+    from copterlab.budget import compute_budget
+    from copterlab.control.config import load_gains
+    from copterlab.missions import load_mission
+    from copterlab.missions.windspec import TURBULENCE_SIGMA
+
+    if isinstance(mission, str):
+        mission = load_mission(mission)
+    if turbulence not in ("light", "moderate"):
+        raise InputError(f"--wind: {turbulence!r} is not a turbulence level (light or "
+                         "moderate)")
+    g = load_gains(airframe) if gains is None else gains
+    if loop is None:
+        loop = gust_loop(airframe, controller=controller, gains=g, dt=dt)
+    elif (loop.airframe, loop.controller) != (airframe.name, controller):
+        raise ValueError(f"loop: built for {loop.airframe}/{loop.controller}, not "
+                         f"{airframe.name}/{controller}")
+    ceil = ceilings(airframe, g.rate_hz)
+    sh, sv = TURBULENCE_SIGMA[turbulence]
+    tw = compute_budget(airframe).thrust_to_weight
+    tilt_max = math.degrees(g.tilt_max_rad)
+    axes = {}
+    for axis in AXES:
+        a = loop.gust_accel_per_s[axis]
+        d = {"bandwidth_rad_s": loop.bandwidth(axis), "gust_accel_per_s": a,
+             "ceiling_motor_rad_s": ceil[axis]["motor"],
+             "ceiling_nyquist_rad_s": ceil[axis]["nyquist"]}
+        if axis == "down":
+            d["gust_3sigma_accel_m_s2"] = 3.0 * sv * a
+            d["thrust_margin_m_s2"] = (tw - 1.0) * 9.80665
+        else:
+            d["gust_3sigma_tilt_deg"] = math.degrees(math.atan(3.0 * sh * a / 9.80665))
+            d["tilt_limit_deg"] = tilt_max
+        axes[axis] = d
+    limits = spec_limits(mission)
+    specs = []
+    for name, windows in mission_windows(mission).items():
+        lim = limits[name]
+        base = 0.0 if calm is None or name == "touchdown_speed" else \
+            float(calm.get(name, 0.0))
+        if not math.isfinite(base):
+            base = 0.0
+        if name == "touchdown_speed" and calm is not None and name in calm:
+            # the calm touchdown replaces the planned final approach as the base
+            mission = _with_final_approach(mission, float(calm[name]))
+        gust_lim = lim - base
+        p95, p, sigma = _predict(name, windows, loop, turbulence, gust_lim, mission)
+        p95 += base
+        # a specification over several axes is limited by the slowest of them
+        axis = min(sorted({w.axis for w in windows}), key=lambda a: axes[a]["bandwidth_rad_s"])
+        ax = axes[axis]
+        kappa = (_required_kappa(name, windows, loop, turbulence, gust_lim, mission)
+                 if gust_lim > 0 else math.inf)
+        wb = ax["bandwidth_rad_s"]
+        req = wb * kappa
+        why = None
+        if p95 > lim:
+            if gust_lim <= 0:
+                why = "calm-air error"
+            elif "thrust_margin_m_s2" in ax and ax["gust_3sigma_accel_m_s2"] > ax["thrust_margin_m_s2"]:
+                why = "thrust margin"
+            elif "tilt_limit_deg" in ax and ax["gust_3sigma_tilt_deg"] > ax["tilt_limit_deg"]:
+                why = "tilt limit"
+            elif req > ax["ceiling_motor_rad_s"] and ax["ceiling_motor_rad_s"] <= \
+                    ax["ceiling_nyquist_rad_s"]:
+                why = "motor time constant"
+            elif req > ax["ceiling_nyquist_rad_s"]:
+                why = "Nyquist"
+            else:
+                why = "gains"
+        specs.append({"spec": name, "axis": axis, "output": windows[0].output,
+                      "limit_value": lim, "calm": base, "sigma": sigma, "predicted": p95,
+                      "pass_probability": p, "bandwidth_rad_s": wb,
+                      "required_bandwidth_rad_s": req, "limit": why})
+    return {"airframe": airframe.name, "mission": mission.name, "controller": controller,
+            "turbulence": turbulence, "axes": axes, "specs": specs}
