@@ -134,18 +134,60 @@ def markdown(cells: list[dict], wind: str) -> str:
     return "\n".join(lines)
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=50)
-    ap.add_argument("--seed", type=int, default=2026)
-    ap.add_argument("--missions", default=",".join(MISSIONS))
-    ap.add_argument("--airframes", default=",".join(AIRFRAMES))
-    ap.add_argument("--controllers", default=",".join(CONTROLLERS))
-    ap.add_argument("--winds", default=",".join(WINDS))
-    ap.add_argument("--gains", default=None, help="a gains file for every cell (default: "
-                    "the shipped gains)")
-    ap.add_argument("--json", default=None, help="write every cell's summary here")
-    args = ap.parse_args()
+def prediction_table(cells: list[dict]) -> str:
+    """One row a cell: the specification the gusts bind hardest (the failing one whose
+    required bandwidth is the largest multiple of the achieved one; where none fails,
+    the one least likely to pass), its axis, the achieved and required gust-rejection
+    bandwidths, the gust σ, the predicted 95th percentile against the limit, the
+    predicted pass fraction of all specifications (their product: independent), the
+    measured one, and the limit that prevents a pass."""
+    head = ["mission", "wind", "airframe", "controller", "binding spec (limit)", "axis",
+            "ω_B rad/s", "ω_B required rad/s", "gust σ", "pred. p95", "pred. all pass",
+            "measured all pass", "limited by"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for c in cells:
+        ps = list(c["prediction"].values())
+        if not ps:
+            continue
+
+        def ratio(p):
+            r = p["required_bandwidth_rad_s"]
+            b = p["bandwidth_rad_s"]
+            return math.inf if r is None or b is None else r / b
+
+        failing = [p for p in ps if p["limit"] is not None]
+        b = max(failing, key=ratio) if failing else min(ps, key=lambda p: p["pass_probability"])
+        p_all = float(np.prod([p["pass_probability"] for p in ps]))
+        lines.append("| " + " | ".join([
+            c["mission"], c["wind"], c["airframe"], c["controller"],
+            f"{SHORT[b['spec']]} ({b['limit_value']:g})", b["axis"], _g(b["bandwidth_rad_s"]),
+            _g(b["required_bandwidth_rad_s"]), _g(b["sigma"]), _g(b["predicted"]),
+            f"{100 * p_all:.0f} %", f"{100 * c['summary']['success']:.0f} %",
+            ", ".join(sorted({f"{p['limit']} ({SHORT[p['spec']]})" for p in failing}))
+            or "— (passes)"]) + " |")
+    return "\n".join(lines)
+
+
+def header(run: dict) -> str:
+    """The run's command and what it was flown with, as the doc shows them."""
+    a = run.get("args")
+    if a is None:  # a --json of before the args were stored: read them off the command
+        words = run["command"].split()
+        opt = {words[i][2:]: words[i + 1] for i in range(len(words) - 1)
+               if words[i].startswith("--")}
+        a = {"n": int(opt["n"]), "seed": int(opt["seed"]), "gains": opt.get("gains")}
+        run["args"] = a
+    la = run["load_average"]
+    gains_label = "shipped gains" if a["gains"] is None else f"gains file {a['gains']}"
+    return (f"    {run['command']}\n\n({a['n']} turbulence seeds from seed {a['seed']}, aero "
+            f"on, ideal sensors, {gains_label}, commit {run['commit']}; {run['wall_s']:.0f} s "
+            f"wall, load average {la[0][0]:.1f} → {la[1][0]:.1f} on {run.get('cores', 2)} cores. A "
+            "cell is the pass % (95th percentile; pred. the predicted 95th percentile) for "
+            "light, and median / 95th percentile (pass %; pred.; the limit) for moderate; ✗ "
+            "below 95 %.)\n")
+
+
+def fly_all(args) -> dict:
     from copterlab.airframe import load_airframe
     from copterlab.control.config import load_gains
     from copterlab.missions import load_mission
@@ -164,54 +206,87 @@ def main() -> int:
                     t0 = time.perf_counter()
                     rows = fly_cell(mission, airframe, controller, wind, args.n, args.seed,
                                     gains)
-                    lim = _limits(m)
-                    if (mission, airframe, controller) not in calms:
+                    key = (mission, airframe, controller)
+                    if key not in calms:
                         c0 = fly_cell(mission, airframe, controller, "none", 1, args.seed,
                                       gains)[0]
-                        calms[mission, airframe, controller] = {
-                            k[len("metric."):]: v for k, v in c0.items()
-                            if k.startswith("metric.")}
+                        calms[key] = {k[len("metric."):]: v for k, v in c0.items()
+                                      if k.startswith("metric.")}
                     cells.append({"mission": mission, "airframe": airframe,
                                   "controller": controller, "wind": wind,
-                                  "summary": summarise(rows), "limits": lim,
-                                  "calm": calms[mission, airframe, controller],
+                                  "summary": summarise(rows), "limits": _limits(m),
+                                  "calm": calms[key],
                                   "prediction": predict(mission, airframe, controller, wind,
-                                                        gains,
-                                                        calms[mission, airframe, controller]),
+                                                        gains, calms[key]),
                                   "wall_s": time.perf_counter() - t0})
                     print(f"# {mission} {airframe} {controller} {wind}: "
                           f"{100 * cells[-1]['summary']['success']:.0f} % in "
                           f"{cells[-1]['wall_s']:.0f} s", flush=True)
-    wall = time.perf_counter() - t_start
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                                 text=True, check=False).stdout.strip()
     except OSError:
         commit = "?"
-    gains_label = "shipped gains" if args.gains is None else f"gains file {args.gains}"
     cmd = ("python benchmarks/turbulence_seeds.py " + " ".join(
         f"--{k} {v}" for k, v in (("n", args.n), ("seed", args.seed), ("winds", args.winds),
                                    ("missions", args.missions),
                                    ("airframes", args.airframes),
                                    ("controllers", args.controllers), ("gains", args.gains))
         if v is not None))
-    print()
-    print(f"    {cmd}")
-    print()
-    print(f"({args.n} turbulence seeds from seed {args.seed}, aero on, ideal sensors, "
-          f"{gains_label}, commit {commit}; {wall:.0f} s wall, load average "
-          f"{load0[0]:.1f} → {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores. A cell "
-          "is the pass % (95th percentile; pred. the linear prediction) for light, and "
-          "median / 95th percentile (pass %; pred.; the limit) for moderate; ✗ below "
-          "95 %.)")
-    print()
-    for wind in args.winds.split(","):
-        print(markdown(cells, wind))
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"command": cmd, "commit": commit, "wall_s": wall,
-                       "load_average": [load0, os.getloadavg()], "cells": cells}, f,
-                      indent=1, default=float)
+    return {"command": cmd, "commit": commit, "wall_s": time.perf_counter() - t_start,
+            "load_average": [load0, os.getloadavg()], "cores": os.cpu_count(),
+            "args": {"n": args.n, "seed": args.seed, "gains": args.gains}, "cells": cells}
+
+
+def repredict(run: dict) -> None:
+    """The run's predictions again, with this tree's gust analysis (the flights and
+    their calm values as stored)."""
+    from copterlab.airframe import load_airframe
+    from copterlab.control.config import load_gains
+
+    _LOOPS.clear()
+    for c in run["cells"]:
+        g = run["args"]["gains"]
+        gains = None if g is None else load_gains(load_airframe(c["airframe"]), g)
+        c["prediction"] = predict(c["mission"], c["airframe"], c["controller"], c["wind"],
+                                  gains, c["calm"])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--missions", default=",".join(MISSIONS))
+    ap.add_argument("--airframes", default=",".join(AIRFRAMES))
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS))
+    ap.add_argument("--winds", default=",".join(WINDS))
+    ap.add_argument("--gains", default=None, help="a gains file for every cell (default: "
+                    "the shipped gains)")
+    ap.add_argument("--json", default=None, help="write every cell's summary here")
+    ap.add_argument("--from-json", nargs="+", default=None, metavar="FILE",
+                    help="fly nothing: print the tables of these --json files, the "
+                    "predictions computed again by this tree")
+    args = ap.parse_args()
+    if args.from_json:
+        runs = []
+        for path in args.from_json:
+            with open(path) as f:
+                runs.append(json.load(f))
+            header(runs[-1])  # (fills a stored run's args)
+            repredict(runs[-1])
+    else:
+        runs = [fly_all(args)]
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump(runs[0], f, indent=1, default=float)
+    cells = [c for r in runs for c in r["cells"]]
+    for r in runs:
+        print(header(r))
+        for wind in dict.fromkeys(c["wind"] for c in r["cells"]):
+            print(markdown(r["cells"], wind))
+    print("**The gust analysis beside the flights** (`copterlab gusts MISSION --airframe A "
+          "--controller C --wind W`)\n")
+    print(prediction_table(cells))
     return 0
 
 

@@ -1,5 +1,5 @@
-"""Control design: ``copterlab trim``, ``linearize``, ``step``, ``tune``, ``margins`` and
-``mixers compare``."""
+"""Control design: ``copterlab trim``, ``linearize``, ``step``, ``tune``, ``margins``,
+``gusts`` and ``mixers compare``."""
 
 from __future__ import annotations
 
@@ -308,6 +308,60 @@ def margins_cmd(
                           fmt(m["gain_crossover_rad_s"], ".2f", "∞"))
             console().print(t)
         return 0 if all(m["closed_loop_stable"] for m in ms) else 1
+
+    run_command(body)
+
+
+@app.command("gusts")
+def gusts_cmd(
+    mission: Annotated[str, typer.Argument(help="Built-in mission or mission TOML file.")],
+    airframe: AirframeOpt = "tricopter",
+    controller: Annotated[str, typer.Option(help="pid or lqr.")] = "pid",
+    wind: Annotated[str, typer.Option(help="Turbulence level: light or moderate.")] = "light",
+    gains: Annotated[Path | None, typer.Option(help="Cascade gains TOML file "
+                                                    "(default: the airframe's).")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Disturbance rejection in Dryden turbulence, from the loop's sensitivity: each
+    specification's predicted error, the bandwidth it needs, and what limits it (exit 1
+    where a prediction fails)."""
+
+    def body() -> int:
+        from copterlab.tasks.design import gusts
+
+        r = gusts(mission=mission, airframe=airframe, controller=controller, wind=wind,
+                  gains=gains)
+        if as_json:
+            emit_json(r)
+        else:
+            from rich.table import Table
+
+            c = console()
+            t = Table(title=f"gust rejection of {r['mission']} on {r['airframe']} "
+                            f"({r['controller']}, {r['turbulence']} turbulence)")
+            for col in ("axis", "bandwidth ω_B rad/s", "gust force a 1/s",
+                        "ceiling (motors) rad/s", "ceiling (Nyquist) rad/s"):
+                t.add_column(col)
+            for k, d in r["axes"].items():
+                t.add_row(k, fmt(d["bandwidth_rad_s"], ".3g", "∞"),
+                          f"{d['gust_accel_per_s']:.3g}", f"{d['ceiling_motor_rad_s']:.3g}",
+                          f"{d['ceiling_nyquist_rad_s']:.3g}")
+            c.print(t)
+            t = Table(title="specifications: the gust error σ, the predicted 95th "
+                            "percentile over turbulence seeds and pass probability, the "
+                            "bandwidth ω_B (rad/s) of the axis and the one required")
+            for col in ("specification", "limit", "base", "σ", "p95", "P(pass)",
+                        "ω_B", "ω_B req.", "limited by"):
+                t.add_column(col)
+            for s in r["specs"]:
+                t.add_row(s["spec"], f"{s['limit_value']:.3g}", f"{s['calm']:.3g}",
+                          f"{s['sigma']:.3g}", f"{s['predicted']:.3g}",
+                          f"{100 * s['pass_probability']:.1f} %",
+                          fmt(s["bandwidth_rad_s"], ".3g", "∞"),
+                          fmt(s["required_bandwidth_rad_s"], ".3g", "∞"),
+                          s["limit"] or "passes")
+            c.print(t)
+        return 0 if all(s["limit"] is None for s in r["specs"]) else 1
 
     run_command(body)
 

@@ -1,4 +1,4 @@
-"""Control design commands: trim, linearize, step, tune, margins, mixers compare."""
+"""Control design commands: trim, linearize, step, tune, margins, gusts, mixers compare."""
 
 from __future__ import annotations
 
@@ -225,6 +225,28 @@ def margins(*, airframe: str, gains: Path | None = None, sensors: str | None = N
     if sensing is not None:
         d["sensing"] = sensing.describe()
     return d
+
+
+def gusts(*, mission: str, airframe: str = "tricopter", controller: str = "pid",
+          wind: str = "light", gains: Path | None = None) -> dict:
+    """Disturbance rejection of ``mission`` in Dryden turbulence ``wind`` ("light" or
+    "moderate"): each gust-limited specification's predicted error, the bandwidth it
+    requires against the loop's, and the limit that prevents a pass
+    (:func:`copterlab.sim.analyses.gust.gust_rejection`). Every argument is checked
+    before the closed loop is linearized."""
+    from copterlab.airframe import load_airframe
+    from copterlab.control.config import load_gains
+    from copterlab.errors import InputError
+    from copterlab.missions import load_mission
+    from copterlab.sim.analyses.gust import gust_rejection
+
+    if wind not in ("light", "moderate"):
+        raise InputError(f"--wind: {wind!r} is not a turbulence level (light or moderate)")
+    check_controller(controller)
+    a = load_airframe(airframe)
+    m = load_mission(mission)
+    g = None if gains is None else load_gains(a, gains)
+    return gust_rejection(a, m, controller=controller, turbulence=wind, gains=g)
 
 
 def mixers(*, airframe: str = "tricopter") -> dict:

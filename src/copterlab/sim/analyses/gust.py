@@ -126,11 +126,13 @@ def gust_spectrum(axis: str, omega_rad_s: np.ndarray, turbulence: str, *, altitu
 # ---------------------------------------------------------------------------
 def error_moments(omega_rad_s: np.ndarray, gain_sq: np.ndarray, psd: np.ndarray
                   ) -> tuple[float, float]:
-    """(m₀, m₂): ``∫ |H|² Φ dω`` and ``∫ ω² |H|² Φ dω`` by the trapezoid rule on the
-    (increasing) grid ``omega_rad_s``; ``gain_sq`` is |H(jω)|² there."""
+    """(m₀, m₂): ``∫₀ |H|² Φ dω`` and ``∫₀ ω² |H|² Φ dω`` by the trapezoid rule on the
+    (increasing) grid ``omega_rad_s``, the stretch from 0 to its first point taken flat
+    (every spectrum here is flat below its corner); ``gain_sq`` is |H(jω)|² there."""
     w = np.asarray(omega_rad_s, dtype=float)
     f = np.asarray(gain_sq, dtype=float) * np.asarray(psd, dtype=float)
-    return float(np.trapezoid(f, w)), float(np.trapezoid(w * w * f, w))
+    return (float(np.trapezoid(f, w) + f[0] * w[0]),
+            float(np.trapezoid(w * w * f, w) + f[0] * w[0] ** 3 / 3.0))
 
 
 @dataclass(frozen=True)
@@ -396,8 +398,14 @@ def _window_stats(loop: GustLoop, win: Window, turbulence: str, kappa: float = 1
         H = loop.H_pos[win.axis] if win.output == "pos" else loop.H_vel[win.axis]
         g2 = np.abs(H) ** 2
     else:
-        s_abs = np.abs(loop.sensitivity(win.axis))
-        sk = np.interp(np.log(w / kappa), np.log(w), s_abs, left=s_abs[0], right=s_abs[-1])
+        # |S(ω/κ)| in log-log: extrapolated along its first slope below the grid (the
+        # integrators' S ∝ ω^n), held at its Nyquist value above it
+        lw = np.log(w)
+        ls = np.log(np.maximum(np.abs(loop.sensitivity(win.axis)), 1e-300))
+        x = lw - math.log(kappa)
+        slope = (ls[1] - ls[0]) / (lw[1] - lw[0])
+        sk = np.exp(np.where(x < lw[0], ls[0] + slope * (x - lw[0]),
+                             np.interp(x, lw, ls)))
         g2 = sk ** 2 * loop.disturbance_path(win.axis, win.output)
     m0, m2 = error_moments(w, g2, phi)
     sigma = win.scale * math.sqrt(max(m0, 0.0))
@@ -490,7 +498,7 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
     specification's value in calm air (a flight without wind), the deterministic part the
     gusts add to: the prediction is then calm + the gust part (a worst-case sum; the
     probability is the gust part's within limit − calm); None: the gust part alone
-    (the touchdown's is the final approach speed either way)."""
+    (a touchdown's base is its calm value, else the landing's final approach speed)."""
     from copterlab.budget import compute_budget
     from copterlab.control.config import load_gains
     from copterlab.missions import load_mission
@@ -514,7 +522,8 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
     axes = {}
     for axis in AXES:
         a = loop.gust_accel_per_s[axis]
-        d = {"bandwidth_rad_s": loop.bandwidth(axis), "gust_accel_per_s": a,
+        wb = loop.bandwidth(axis)
+        d = {"bandwidth_rad_s": wb if math.isfinite(wb) else None, "gust_accel_per_s": a,
              "ceiling_motor_rad_s": ceil[axis]["motor"],
              "ceiling_nyquist_rad_s": ceil[axis]["nyquist"]}
         if axis == "down":
@@ -528,30 +537,39 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
     specs = []
     for name, windows in mission_windows(mission).items():
         lim = limits[name]
-        base = 0.0 if calm is None or name == "touchdown_speed" else \
-            float(calm.get(name, 0.0))
+        m_spec = mission
+        base = 0.0 if calm is None else float(calm.get(name, 0.0))
         if not math.isfinite(base):
             base = 0.0
-        if name == "touchdown_speed" and calm is not None and name in calm:
-            # the calm touchdown replaces the planned final approach as the base
-            mission = _with_final_approach(mission, float(calm[name]))
-        gust_lim = lim - base
-        p95, p, sigma = _predict(name, windows, loop, turbulence, gust_lim, mission)
+        if name == "touchdown_speed":
+            # the speed itself, not an error: the calm touchdown (else the planned final
+            # approach) is the base the vertical velocity error adds to, in _predict
+            if calm is not None and name in calm and math.isfinite(calm[name]):
+                m_spec = _with_final_approach(mission, base)
+            base_shown, base = m_spec.land.final_approach_m_s, 0.0
+            gust_lim = lim - base_shown
+        else:
+            base_shown = base
+            gust_lim = lim - base
+        p95, p, sigma = _predict(name, windows, loop, turbulence,
+                                 lim if name == "touchdown_speed" else gust_lim, m_spec)
         p95 += base
         # a specification over several axes is limited by the slowest of them
-        axis = min(sorted({w.axis for w in windows}), key=lambda a: axes[a]["bandwidth_rad_s"])
+        axis = min(sorted({w.axis for w in windows}),
+                   key=lambda a: loop.bandwidth(a))
         ax = axes[axis]
-        kappa = (_required_kappa(name, windows, loop, turbulence, gust_lim, mission)
+        kappa = (_required_kappa(name, windows, loop, turbulence,
+                                 lim if name == "touchdown_speed" else gust_lim, m_spec)
                  if gust_lim > 0 else math.inf)
-        wb = ax["bandwidth_rad_s"]
+        wb = loop.bandwidth(axis)
         req = wb * kappa
         why = None
         if p95 > lim:
             if gust_lim <= 0:
                 why = "calm-air error"
-            elif "thrust_margin_m_s2" in ax and ax["gust_3sigma_accel_m_s2"] > ax["thrust_margin_m_s2"]:
+            elif ax.get("gust_3sigma_accel_m_s2", 0.0) > ax.get("thrust_margin_m_s2", math.inf):
                 why = "thrust margin"
-            elif "tilt_limit_deg" in ax and ax["gust_3sigma_tilt_deg"] > ax["tilt_limit_deg"]:
+            elif ax.get("gust_3sigma_tilt_deg", 0.0) > ax.get("tilt_limit_deg", math.inf):
                 why = "tilt limit"
             elif req > ax["ceiling_motor_rad_s"] and ax["ceiling_motor_rad_s"] <= \
                     ax["ceiling_nyquist_rad_s"]:
@@ -561,8 +579,10 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
             else:
                 why = "gains"
         specs.append({"spec": name, "axis": axis, "output": windows[0].output,
-                      "limit_value": lim, "calm": base, "sigma": sigma, "predicted": p95,
-                      "pass_probability": p, "bandwidth_rad_s": wb,
-                      "required_bandwidth_rad_s": req, "limit": why})
+                      "limit_value": lim, "calm": base_shown, "sigma": sigma, "predicted": p95,
+                      "pass_probability": p,
+                      "bandwidth_rad_s": wb if math.isfinite(wb) else None,
+                      "required_bandwidth_rad_s": req if math.isfinite(req) else None,
+                      "limit": why})
     return {"airframe": airframe.name, "mission": mission.name, "controller": controller,
             "turbulence": turbulence, "axes": axes, "specs": specs}
