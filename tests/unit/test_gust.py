@@ -183,7 +183,10 @@ def test_flown_loop_rejects_gusts_as_the_plant_and_a_flight_say():
         assert loop.gust_accel_per_s[axis] == pytest.approx(-lm.A[i, i], rel=0.05)
         S = np.abs(loop.sensitivity(axis))
         assert S[0] < 1e-2  # the integrators reject a steady wind
-        assert 0.7 < S[-1] < 1.3  # at Nyquist the loop no longer acts: e ≈ G_d w
+        # a decade below Nyquist the loop no longer acts: e ≈ G_d w (nearer Nyquist the
+        # hold's zero at z = −1 leaves the continuous G_d behind)
+        j = int(np.searchsorted(loop.omega_rad_s, math.pi / loop.ts / 10.0))
+        assert 0.8 < S[j] < 1.25
         assert 0.1 < loop.bandwidth(axis) < 20.0
     # a moderate-turbulence hover: the flown altitude rms within 35 % of the predicted σ
     r = gust_rejection(af, "hover", controller="pid", turbulence="moderate", loop=loop)

@@ -208,7 +208,9 @@ class GustLoop:
     spectral_radius: float
 
     def sensitivity(self, axis: str) -> np.ndarray:
-        """S(e^{jωT}) = H_pos / G_d, G_d = a/(s(s + a)) (module docstring)."""
+        """S(e^{jωT}) = H_pos / G_d, G_d = a/(s(s + a)) (module docstring). Near the
+        Nyquist frequency the held wind's zero at z = −1 takes H away from the continuous
+        G_d (S → 0 there): S means what it says up to about a decade below it."""
         a = self.gust_accel_per_s[axis]
         s = 1j * self.omega_rad_s
         return self.H_pos[axis] * s * (s + a) / a
@@ -399,13 +401,15 @@ def _window_stats(loop: GustLoop, win: Window, turbulence: str, kappa: float = 1
         g2 = np.abs(H) ** 2
     else:
         # |S(ω/κ)| in log-log: extrapolated along its first slope below the grid (the
-        # integrators' S ∝ ω^n), held at its Nyquist value above it
+        # integrators' S ∝ ω^n), held above a decade below Nyquist (where S stops
+        # meaning what it says, GustLoop.sensitivity)
         lw = np.log(w)
         ls = np.log(np.maximum(np.abs(loop.sensitivity(win.axis)), 1e-300))
+        keep = w <= w[-1] / 10.0
         x = lw - math.log(kappa)
         slope = (ls[1] - ls[0]) / (lw[1] - lw[0])
         sk = np.exp(np.where(x < lw[0], ls[0] + slope * (x - lw[0]),
-                             np.interp(x, lw, ls)))
+                             np.interp(x, lw[keep], ls[keep])))
         g2 = sk ** 2 * loop.disturbance_path(win.axis, win.output)
     m0, m2 = error_moments(w, g2, phi)
     sigma = win.scale * math.sqrt(max(m0, 0.0))
