@@ -79,17 +79,18 @@ _LOOPS: dict = {}
 
 
 def predict(mission: str, airframe: str, controller: str, wind: str, gains,
-            calm: dict) -> dict:
-    """The gust analysis of the cell (its closed loop built once per airframe and
-    controller)."""
+            calm: dict, gains_file: str | None = None) -> dict:
+    """The gust analysis of the cell (its closed loop built once per airframe,
+    controller and gains file)."""
     from copterlab.airframe import load_airframe
     from copterlab.sim.analyses.gust import gust_loop, gust_rejection
 
     af = load_airframe(airframe)
-    if (airframe, controller) not in _LOOPS:
-        _LOOPS[airframe, controller] = gust_loop(af, controller=controller, gains=gains)
+    key = (airframe, controller, gains_file)
+    if key not in _LOOPS:
+        _LOOPS[key] = gust_loop(af, controller=controller, gains=gains)
     r = gust_rejection(af, mission, controller=controller, turbulence=wind, gains=gains,
-                       loop=_LOOPS[airframe, controller], calm=calm)
+                       loop=_LOOPS[key], calm=calm)
     return {s["spec"]: s for s in r["specs"]}
 
 
@@ -217,7 +218,7 @@ def fly_all(args) -> dict:
                                   "summary": summarise(rows), "limits": _limits(m),
                                   "calm": calms[key],
                                   "prediction": predict(mission, airframe, controller, wind,
-                                                        gains, calms[key]),
+                                                        gains, calms[key], args.gains),
                                   "wall_s": time.perf_counter() - t0})
                     print(f"# {mission} {airframe} {controller} {wind}: "
                           f"{100 * cells[-1]['summary']['success']:.0f} % in "
@@ -243,13 +244,14 @@ def repredict(run: dict) -> None:
     their calm values as stored)."""
     from copterlab.airframe import load_airframe
     from copterlab.control.config import load_gains
+    from copterlab.missions import load_mission
 
-    _LOOPS.clear()
     for c in run["cells"]:
         g = run["args"]["gains"]
         gains = None if g is None else load_gains(load_airframe(c["airframe"]), g)
+        c["limits"] = _limits(load_mission(c["mission"]))
         c["prediction"] = predict(c["mission"], c["airframe"], c["controller"], c["wind"],
-                                  gains, c["calm"])
+                                  gains, c["calm"], g)
 
 
 def main() -> int:
@@ -280,12 +282,14 @@ def main() -> int:
             with open(args.json, "w") as f:
                 json.dump(runs[0], f, indent=1, default=float)
     cells = [c for r in runs for c in r["cells"]]
+    print("<!-- docs/missions.md, \"Seed missions in turbulence over seeds\" -->\n")
     for r in runs:
         print(header(r))
         for wind in dict.fromkeys(c["wind"] for c in r["cells"]):
             print(markdown(r["cells"], wind))
+    print("<!-- docs/control.md, \"Disturbance rejection in turbulence\" -->\n")
     print("**The gust analysis beside the flights** (`copterlab gusts MISSION --airframe A "
-          "--controller C --wind W`)\n")
+          "--controller C --wind W`, with each cell's calm-air values as the base)\n")
     print(prediction_table(cells))
     return 0
 

@@ -331,7 +331,9 @@ def gust_loop(airframe: Airframe, *, controller: str = "pid", gains=None,
 # ---------------------------------------------------------------------------
 def spec_limits(mission) -> dict[str, float]:
     """Each requirement's limit for ``mission`` (a :class:`copterlab.missions.Mission`):
-    the tolerances of its ``[requirements]`` table and its landing's touchdown limit."""
+    the tolerances of its ``[requirements]`` table and its landing's touchdown limit
+    (the tilt limit: the file's, else the 35° of ``evaluate_requirements``; not the
+    checks whose limit is the flight's own, ``mission_completed`` and the battery's)."""
     r = mission.requirements
     out = {"hover_altitude_error_max": r.hover_altitude_error_max_m,
            "hover_altitude_error_rms": r.hover_altitude_error_rms_m,
@@ -341,7 +343,6 @@ def spec_limits(mission) -> dict[str, float]:
            "yaw_error": math.degrees(r.yaw_error_rad),
            "landing_drift": r.landing_drift_m,
            "ground_contact_before_landing": 0.0,
-           "mission_completed": 0.0,
            "max_tilt": math.degrees(r.max_tilt_rad) if r.max_tilt_rad is not None else 35.0}
     if mission.land is not None:
         out["touchdown_speed"] = mission.land.max_touchdown_m_s
