@@ -83,14 +83,20 @@ def predict(mission: str, airframe: str, controller: str, wind: str, gains,
     """The gust analysis of the cell (its closed loop built once per airframe,
     controller and gains file)."""
     from copterlab.airframe import load_airframe
-    from copterlab.sim.analyses.gust import gust_loop, gust_rejection
+    from copterlab.control.config import load_gains
+    from copterlab.sim.analyses.gust import gust_loop, gust_rejection, headroom
 
     af = load_airframe(airframe)
-    key = (airframe, controller, gains_file)
-    if key not in _LOOPS:
-        _LOOPS[key] = gust_loop(af, controller=controller, gains=gains)
-    r = gust_rejection(af, mission, controller=controller, turbulence=wind, gains=gains,
-                       loop=_LOOPS[key], calm=calm)
+    g = load_gains(af) if gains is None else gains
+    for c in dict.fromkeys(("pid", controller)):
+        if (airframe, c, gains_file) not in _LOOPS:
+            _LOOPS[airframe, c, gains_file] = gust_loop(af, controller=c, gains=g)
+    if (airframe, "headroom", gains_file) not in _LOOPS:
+        _LOOPS[airframe, "headroom", gains_file] = headroom(af, g)
+    r = gust_rejection(af, mission, controller=controller, turbulence=wind, gains=g,
+                       loop=_LOOPS[airframe, controller, gains_file], calm=calm,
+                       pid_loop=_LOOPS[airframe, "pid", gains_file],
+                       room=_LOOPS[airframe, "headroom", gains_file])
     return {s["spec"]: s for s in r["specs"]}
 
 

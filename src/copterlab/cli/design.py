@@ -339,13 +339,15 @@ def gusts_cmd(
             c = console()
             t = Table(title=f"gust rejection of {r['mission']} on {r['airframe']} "
                             f"({r['controller']}, {r['turbulence']} turbulence)")
-            for col in ("axis", "bandwidth ω_B rad/s", "gust force a 1/s",
-                        "ceiling (motors) rad/s", "ceiling (Nyquist) rad/s"):
+            for col in ("axis", "ω_B rad/s", "gust force a 1/s", "ceiling ω_B rad/s",
+                        "set by", "inner loop", "crossover → max rad/s"):
                 t.add_column(col)
             for k, d in r["axes"].items():
                 t.add_row(k, fmt(d["bandwidth_rad_s"], ".3g", "∞"),
-                          f"{d['gust_accel_per_s']:.3g}", f"{d['ceiling_motor_rad_s']:.3g}",
-                          f"{d['ceiling_nyquist_rad_s']:.3g}")
+                          f"{d['gust_accel_per_s']:.3g}", f"{d['ceiling_rad_s']:.3g}",
+                          d["ceiling_bound"], d["inner_loop"],
+                          f"{d['inner_crossover_rad_s']:.3g} → "
+                          f"{d['inner_max_crossover_rad_s']:.3g}")
             c.print(t)
             t = Table(title="specifications: the gust error σ, the predicted 95th "
                             "percentile over turbulence seeds and pass probability, the "

@@ -46,17 +46,20 @@ reaches 1/√2 (−3 dB) from below. The bandwidth a specification **requires** 
 scaling S in frequency, ``S_κ(ω) = S(ω/κ)`` (the same loop shape, every loop κ times
 faster), until the predicted 95th percentile meets the limit: ``ω_B,req = κ ω_B``.
 
-**The limits.** A required bandwidth is set against the cascade's ceilings, the rules
-the loop-shaping tuner enforces (:mod:`copterlab.sim.analyses.loopshape`): the innermost
-loop crosses over at most a decade above the motors' bandwidth 1/τ_m and below a fifth
-of the controller's Nyquist frequency, each outer loop at a third of its inner one. The
-position loop is one loop out of the thrust (vertical: velocity → collective) and three
-out of the rate loop (horizontal: velocity → attitude → rate), so its ceilings are
-``10/(3τ_m)`` and ``π f_c/15`` vertically, ``10/(27τ_m)`` and ``π f_c/135``
-horizontally. The authority: the 3σ gust's force ``m a_d 3σ_w`` against the thrust
+**The limits.** A required bandwidth is set against what the vehicle allows: how many
+times faster (κ_max) the PID cascade can be made, from its innermost loop as the
+loop-shaping tuner designs it (:func:`headroom`, :mod:`copterlab.sim.analyses.loopshape`):
+the same controller κ times faster keeps its own phase, so the inner loop (vertically the
+velocity PI, horizontally the rate PID) can be sped up until the plant's phase at the new
+crossover leaves a 30° phase margin (the motors' lag, the rotor and heave dynamics, the
+sample and hold: "motor lag"), and no further than a decade above the motors' 1/τ_m or a
+fifth of the Nyquist frequency (the tuner's request limits). The
+ceiling of an axis is ``κ_max ω_B,PID``, for either controller (the vehicle's limit, read
+on the cascade). The authority: the 3σ gust's force ``m a_d 3σ_w`` against the thrust
 margin ``(T/W − 1) m g``, and the tilt ``atan(a_h 3σ_u / g)`` against the tilt limit. A
-specification that fails with its required bandwidth within every ceiling names the
-shipped **gains** as its limit (a faster design would pass).
+specification that fails with its required bandwidth within reach names the shipped
+**gains** as its limit (a faster design would pass); one whose calm-air value alone is at
+the limit, the **calm-air error**.
 """
 
 from __future__ import annotations
@@ -75,11 +78,9 @@ COMPONENT = {"north": "u", "east": "v", "down": "w"}  # the Dryden filter of eac
 P95 = 0.95
 Z95 = 1.6448536269514722  # one-sided 95 % point of the unit normal
 SQRT_HALF = math.sqrt(0.5)
-# the cascade's ceilings (the loop-shaping tuner's rules, copterlab.sim.analyses.loopshape)
+# the tuner's request limits (copterlab.sim.analyses.loopshape.check_request)
 MOTOR_DECADE = 10.0  # the innermost loop: at most a decade above the motors' 1/τ
 NYQUIST_FIFTH = 5.0  # ... and below a fifth of the controller's Nyquist frequency
-SEPARATION = 3.0  # each outer loop at a third of its inner loop
-LOOPS_OUT = {"north": 3, "east": 3, "down": 1}  # position loop: loops out of the innermost
 
 
 # ---------------------------------------------------------------------------
@@ -471,24 +472,63 @@ def _with_final_approach(mission, v_m_s: float):
     return dc_replace(mission, segments=tuple(segs))
 
 
-def ceilings(airframe: Airframe, rate_hz: float) -> dict[str, dict[str, float]]:
-    """The position loop's bandwidth ceilings per axis (rad/s): ``motor`` (a decade
-    above 1/τ_m, a third per loop out) and ``nyquist`` (a fifth of π f_c, a third per loop
-    out), with τ_m and f_c (module docstring)."""
+HEADROOM_LOOPS = {"north": "rate_roll", "east": "rate_roll", "down": "velocity_d"}
+HEADROOM_PM_DEG = 30.0  # the phase margin a faster inner loop must keep
+
+
+def headroom(airframe: Airframe, gains, *, dt: float = DEFAULT_DT) -> dict[str, dict]:
+    """How many times faster (κ_max) the PID cascade of ``gains`` can be made on
+    ``airframe``, per NED axis, from its innermost loop: the loop opened at hover
+    (:func:`copterlab.sim.analyses.margins.hover_loop`; ``rate_roll`` for north and
+    east, ``velocity_d`` for down), its plant ``P = L / C`` (L is linear in the loop's
+    own gains, C the compiled PID's response) and its shipped crossover ω_c (|L| = 1).
+    The same controller κ times faster in frequency keeps its phase at κω_c, so the loop
+    then has the phase margin ``180° + ∠P(κω_c) + ∠C(ω_c)``; κ_max is where that falls
+    to 30° (the phase the motors' lag, the rotor and heave dynamics and the sample and
+    hold take), or where κω_c reaches a decade above the motors' 1/τ_m or a fifth of the
+    Nyquist frequency (the loop-shaping tuner's request limits), whichever is lowest.
+
+    Returns per axis ``{"inner_loop", "crossover_rad_s", "max_crossover_rad_s",
+    "kappa_max", "bound", "motor_time_constant_s"}``, ``bound`` "motor lag" (the
+    phase), "motor time constant" (the decade) or "Nyquist"."""
     from copterlab.budget import motor_time_constant
+    from copterlab.control.linear import discrete_response
+    from copterlab.sim.analyses.loopshape import _inner_gains, pid_response
+    from copterlab.sim.analyses.margins import hover_loop
 
     tau = motor_time_constant(airframe)
-    out = {}
+    out: dict[str, dict] = {}
+    done: dict[str, dict] = {}
     for axis in AXES:
-        k = SEPARATION ** LOOPS_OUT[axis]
-        out[axis] = {"motor": MOTOR_DECADE / tau / k, "nyquist": math.pi * rate_hz
-                     / NYQUIST_FIFTH / k, "motor_time_constant_s": tau}
+        name = HEADROOM_LOOPS[axis]
+        if name in done:
+            out[axis] = done[name]
+            continue
+        Phi, Gamma, c, d, ts = hover_loop(airframe, name, gains=gains, dt=dt)
+        w = np.geomspace(0.05, math.pi / ts * 0.999, 2000)
+        L = discrete_response(Phi, Gamma, c, d, ts, w)
+        pid = _inner_gains(gains, "altitude" if name == "velocity_d" else "roll")
+        C = np.array([pid_response(pid, ts, x) for x in w])
+        above = np.flatnonzero(np.abs(L) >= 1.0)
+        i = int(above[-1]) if above.size else 0
+        wc = float(w[i])
+        pm = (180.0 + np.degrees(np.angle(L / C)) + math.degrees(np.angle(C[i])) + 180.0) \
+            % 360.0 - 180.0
+        low = np.flatnonzero((w > wc) & (pm < HEADROOM_PM_DEG))
+        cands = [(float(w[low[0]]) if low.size else math.inf, "motor lag"),
+                 (MOTOR_DECADE / tau, "motor time constant"),
+                 (math.pi / ts / NYQUIST_FIFTH, "Nyquist")]
+        wmax, bound = min(cands)
+        done[name] = out[axis] = {"inner_loop": name, "crossover_rad_s": wc,
+                                  "max_crossover_rad_s": wmax, "kappa_max": wmax / wc,
+                                  "bound": bound, "motor_time_constant_s": tau}
     return out
 
 
 def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
                    turbulence: str = "light", gains=None, dt: float = DEFAULT_DT,
-                   loop: GustLoop | None = None, calm: dict | None = None) -> dict:
+                   loop: GustLoop | None = None, calm: dict | None = None,
+                   pid_loop: GustLoop | None = None, room: dict | None = None) -> dict:
     """The gust-rejection report of ``mission`` (a Mission or a built-in's name) flown by
     ``controller`` on ``airframe`` in ``turbulence`` (module docstring).
 
@@ -503,7 +543,11 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
     specification's value in calm air (a flight without wind), the deterministic part the
     gusts add to: the prediction is then calm + the gust part (a worst-case sum; the
     probability is the gust part's within limit − calm); None: the gust part alone
-    (a touchdown's base is its calm value, else the landing's final approach speed)."""
+    (a touchdown's base is its calm value, else the landing's final approach speed).
+    ``pid_loop`` (the PID's :func:`gust_loop`, for an LQR report) and ``room``
+    (:func:`headroom`) when already built: the ceiling of an axis is the bandwidth the
+    PID cascade reaches κ_max times faster, ``κ_max ω_B,PID``, the vehicle's limit for
+    either controller."""
     from copterlab.budget import compute_budget
     from copterlab.control.config import load_gains
     from copterlab.missions import load_mission
@@ -520,7 +564,11 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
     elif (loop.airframe, loop.controller) != (airframe.name, controller):
         raise ValueError(f"loop: built for {loop.airframe}/{loop.controller}, not "
                          f"{airframe.name}/{controller}")
-    ceil = ceilings(airframe, g.rate_hz)
+    if controller == "pid":
+        pid_loop = loop
+    elif pid_loop is None:
+        pid_loop = gust_loop(airframe, controller="pid", gains=g, dt=dt)
+    room = headroom(airframe, g, dt=dt) if room is None else room
     sh, sv = TURBULENCE_SIGMA[turbulence]
     tw = compute_budget(airframe).thrust_to_weight
     tilt_max = math.degrees(g.tilt_max_rad)
@@ -528,9 +576,12 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
     for axis in AXES:
         a = loop.gust_accel_per_s[axis]
         wb = loop.bandwidth(axis)
+        r = room[axis]
         d = {"bandwidth_rad_s": wb if math.isfinite(wb) else None, "gust_accel_per_s": a,
-             "ceiling_motor_rad_s": ceil[axis]["motor"],
-             "ceiling_nyquist_rad_s": ceil[axis]["nyquist"]}
+             "ceiling_rad_s": r["kappa_max"] * pid_loop.bandwidth(axis),
+             "ceiling_bound": r["bound"], "inner_loop": r["inner_loop"],
+             "inner_crossover_rad_s": r["crossover_rad_s"],
+             "inner_max_crossover_rad_s": r["max_crossover_rad_s"]}
         if axis == "down":
             d["gust_3sigma_accel_m_s2"] = 3.0 * sv * a
             d["thrust_margin_m_s2"] = (tw - 1.0) * 9.80665
@@ -576,11 +627,8 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
                 why = "thrust margin"
             elif ax.get("gust_3sigma_tilt_deg", 0.0) > ax.get("tilt_limit_deg", math.inf):
                 why = "tilt limit"
-            elif req > ax["ceiling_motor_rad_s"] and ax["ceiling_motor_rad_s"] <= \
-                    ax["ceiling_nyquist_rad_s"]:
-                why = "motor time constant"
-            elif req > ax["ceiling_nyquist_rad_s"]:
-                why = "Nyquist"
+            elif req > ax["ceiling_rad_s"]:
+                why = ax["ceiling_bound"]
             else:
                 why = "gains"
         specs.append({"spec": name, "axis": axis, "output": windows[0].output,
