@@ -537,8 +537,9 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
     a (1/s) and the ceilings; ``specs`` per gust-limited specification its limit, the
     predicted σ, 95th percentile and pass probability, the required bandwidth (the
     axis's ω_B × κ) and ``limit`` — None where the prediction passes, else what
-    prevents it ("motor time constant", "Nyquist", "thrust margin", "tilt limit",
-    "gains"). ``loop``: the :func:`gust_loop` of this airframe, controller and gains when
+    prevents it ("motor lag", "motor time constant", "Nyquist", "thrust margin", "tilt
+    limit", "calm-air error", "gains"); each with the axis's ceiling (``ceiling_rad_s``,
+    ``ceiling_bound``). ``loop``: the :func:`gust_loop` of this airframe, controller and gains when
     already built (it depends on neither the mission nor the level). ``calm``: each
     specification's value in calm air (a flight without wind), the deterministic part the
     gusts add to: the prediction is then calm + the gust part (a worst-case sum; the
@@ -636,6 +637,7 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
                       "pass_probability": p,
                       "bandwidth_rad_s": wb if math.isfinite(wb) else None,
                       "required_bandwidth_rad_s": req if math.isfinite(req) else None,
+                      "ceiling_rad_s": ax["ceiling_rad_s"], "ceiling_bound": ax["ceiling_bound"],
                       "limit": why})
     return {"airframe": airframe.name, "mission": mission.name, "controller": controller,
             "turbulence": turbulence, "axes": axes, "specs": specs}
