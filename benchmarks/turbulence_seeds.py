@@ -44,8 +44,9 @@ SHORT = {"hover_altitude_error_max": "alt. err. max", "hover_altitude_error_rms"
          "circle_radius_error": "radius err.", "circle_speed_error": "speed err.",
          "cross_track_error": "cross-track", "yaw_error": "yaw err.",
          "touchdown_speed": "touchdown", "landing_drift": "landing drift",
-         "ground_contact_before_landing": "gear clearance", "max_tilt": "max tilt",
-         "mission_completed": "completed", "battery_reserve": "battery"}
+         "ground_contact_before_landing": "gear clearance", "max_tilt": "max tilt"}
+# (mission_completed and battery_reserve pass in every cell flown here: left out of the
+# tables; the --json keeps them)
 
 
 def fly_cell(mission: str, airframe: str, controller: str, wind: str, n: int, seed: int,
@@ -149,8 +150,8 @@ def prediction_table(cells: list[dict]) -> str:
     predicted pass fraction of all specifications (their product: independent), the
     measured one, and the limit that prevents a pass."""
     head = ["mission", "wind", "airframe", "controller", "binding spec (limit)", "axis",
-            "ω_B rad/s", "ω_B required rad/s", "gust σ", "pred. p95", "pred. all pass",
-            "measured all pass", "limited by"]
+            "ω_B rad/s", "ω_B required rad/s", "ceiling rad/s", "gust σ", "pred. p95",
+            "pred. all pass", "measured all pass", "limited by"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for c in cells:
         ps = list(c["prediction"].values())
@@ -168,7 +169,9 @@ def prediction_table(cells: list[dict]) -> str:
         lines.append("| " + " | ".join([
             c["mission"], c["wind"], c["airframe"], c["controller"],
             f"{SHORT[b['spec']]} ({b['limit_value']:g})", b["axis"], _g(b["bandwidth_rad_s"]),
-            _g(b["required_bandwidth_rad_s"]), _g(b["sigma"]), _g(b["predicted"]),
+            _g(b["required_bandwidth_rad_s"]),
+            f"{_g(b['ceiling_rad_s'])} ({b['ceiling_bound']})", _g(b["sigma"]),
+            _g(b["predicted"]),
             f"{100 * p_all:.0f} %", f"{100 * c['summary']['success']:.0f} %",
             ", ".join(sorted({f"{p['limit']} ({SHORT[p['spec']]})" for p in failing}))
             or "— (passes)"]) + " |")
