@@ -352,13 +352,15 @@ def gusts_cmd(
             t = Table(title="specifications: the gust error σ, the predicted 95th "
                             "percentile over turbulence seeds and pass probability, the "
                             "bandwidth ω_B (rad/s) of the axis and the one required")
-            for col in ("specification", "limit", "base", "σ", "p95", "P(pass)",
-                        "ω_B", "ω_B req.", "limited by"):
-                t.add_column(col)
+            for col in ("spec", "limit", "base", "σ", "p95", "P(pass)", "ω_B",
+                        "ω_B req.", "limited by"):
+                t.add_column(col, no_wrap=col in ("spec", "P(pass)"))
             for s in r["specs"]:
-                t.add_row(s["spec"], f"{s['limit_value']:.3g}", f"{s['calm']:.3g}",
+                t.add_row(s["spec"].replace("hover_altitude_error", "hover_alt").replace(
+                          "_error", "").replace("_speed", ""),
+                          f"{s['limit_value']:.3g}", f"{s['calm']:.3g}",
                           f"{s['sigma']:.3g}", f"{s['predicted']:.3g}",
-                          f"{100 * s['pass_probability']:.1f} %",
+                          f"{100 * s['pass_probability']:.0f}%",
                           fmt(s["bandwidth_rad_s"], ".3g", "∞"),
                           fmt(s["required_bandwidth_rad_s"], ".3g", "∞"),
                           s["limit"] or "passes")
