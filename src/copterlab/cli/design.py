@@ -351,18 +351,18 @@ def gusts_cmd(
             c.print(t)
             t = Table(title="specifications: the gust error σ, the predicted 95th "
                             "percentile over turbulence seeds and pass probability, the "
-                            "bandwidth ω_B (rad/s) of the axis and the one required")
-            for col in ("spec", "limit", "base", "σ", "p95", "P(pass)", "ω_B",
-                        "ω_B req.", "limited by"):
-                t.add_column(col, no_wrap=col in ("spec", "P(pass)"))
+                            "axis's bandwidth ω_B and the one required (rad/s; --json: "
+                            "all of it)")
+            for col in ("spec", "limit", "σ", "p95", "pass", "ω_B", "ω_B req",
+                        "limited by"):
+                t.add_column(col, no_wrap=col != "limited by")
             for s in r["specs"]:
                 t.add_row(s["spec"].replace("hover_altitude_error", "hover_alt").replace(
                           "_error", "").replace("_speed", ""),
-                          f"{s['limit_value']:.3g}", f"{s['calm']:.3g}",
-                          f"{s['sigma']:.3g}", f"{s['predicted']:.3g}",
+                          f"{s['limit_value']:.2g}", f"{s['sigma']:.2g}", f"{s['predicted']:.2g}",
                           f"{100 * s['pass_probability']:.0f}%",
-                          fmt(s["bandwidth_rad_s"], ".3g", "∞"),
-                          fmt(s["required_bandwidth_rad_s"], ".3g", "∞"),
+                          fmt(s["bandwidth_rad_s"], ".2g", "∞"),
+                          fmt(s["required_bandwidth_rad_s"], ".2g", "∞"),
                           s["limit"] or "passes")
             c.print(t)
         return 0 if all(s["limit"] is None for s in r["specs"]) else 1
