@@ -253,8 +253,10 @@ def vrs_e(q: float) -> tuple[float, float]:
     return e, (de if inside else 0.0)
 
 
-# the solution: a fixed number of safeguarded Newton–bisection steps (no early exit)
-INFLOW_ITERATIONS = 8
+# the solution: a fixed number of safeguarded Newton–bisection steps (no early exit); 6
+# suffice on the test grid (tests/validation/test_aero_inflow.py), and 8 moved no bit of
+# the seed missions' logs (docs/performance.md, "Six inflow steps")
+INFLOW_ITERATIONS = 6
 
 
 @kernel(forceinline=True)
