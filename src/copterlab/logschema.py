@@ -58,6 +58,10 @@ INNOVATION = ("innov_gps_pos_n_m", "innov_gps_pos_e_m", "innov_gps_pos_d_m",
               "innov_gps_vel_n_m_s", "innov_gps_vel_e_m_s", "innov_gps_vel_d_m_s",
               "innov_baro_m", "innov_heading_rad", "innov_range_m")
 TEST_RATIO = ("test_gps_pos", "test_gps_vel", "test_baro", "test_heading", "test_range")
+# a mission's scripted sensor faults (docs/estimation.md "Sensor faults"): which is active,
+# and whether the position-loss failsafe has tripped
+FAULT = "fault"
+POSITION_LOST = "position_lost"
 
 
 @dataclass(frozen=True)
@@ -146,6 +150,10 @@ SCHEMA: tuple[ColumnSpec, ...] = (
     *(ColumnSpec(n, "1", f"test ratio (NIS over the gate; > 1 rejected): {m}")
       for n, m in zip(TEST_RATIO, ("GPS position", "GPS velocity", "barometer",
                                    "compass heading", "rangefinder"), strict=True)),
+    ColumnSpec(FAULT, "1", "the scripted sensor fault active (its number in the mission's "
+               "[[faults]], from 1; the latest started of several; 0 none)"),
+    ColumnSpec(POSITION_LOST, "1", "1 once the position-loss failsafe has tripped (no GPS "
+               "position fused for its delay: hold, then land)"),
 )
 
 _BY_TEMPLATE = {s.template: s for s in SCHEMA}

@@ -128,6 +128,88 @@ class Requirements:
     max_tilt_rad: float | None = None
 
 
+# ---------------------------------------------------------------------------
+# scripted sensor faults (docs/estimation.md "Sensor faults")
+# sensor -> its fault kinds, as the file names them
+FAULT_KINDS: dict[str, tuple[str, ...]] = {
+    "gps": ("outage",), "baro": ("step",), "rangefinder": ("dropout",),
+    "mag": ("disturbance",), "imu": ("bias_step",)}
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One scripted sensor fault: ``sensor`` (a key of :data:`FAULT_KINDS`) fails in the
+    way ``kind`` from ``start_s`` for ``duration_s`` (inf: to the end of the run).
+
+    ``step_m``: the barometer's step (it reads this much high); ``field_t``: a field
+    added to the earth's (NED, T) and ``heading_error_rad``: the compass heading's
+    error (measured − true) from the world field turned about down; ``gyro_bias_rad_s``
+    and ``accel_bias_m_s2``: biases added to the IMU's axes (body FRD)."""
+
+    sensor: str
+    kind: str
+    start_s: float
+    duration_s: float = math.inf
+    step_m: float = 0.0
+    field_t: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    heading_error_rad: float = 0.0
+    gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    accel_bias_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def end_s(self) -> float:
+        """When it ends (s; inf: never)."""
+        return self.start_s + self.duration_s
+
+    @property
+    def label(self) -> str:
+        """``sensor kind``, e.g. "gps outage"."""
+        return f"{self.sensor} {self.kind.replace('_', ' ')}"
+
+    def packed(self) -> tuple[int, float, float, tuple[float, ...]]:
+        """The fault-table row (:func:`copterlab.sensors.pack_sensors`' ``faults``)."""
+        from copterlab.sensors import pack as sp
+
+        if self.sensor == "gps":
+            return sp.FK_GPS_OUTAGE, self.start_s, self.end_s, ()
+        if self.sensor == "baro":
+            return sp.FK_BARO_STEP, self.start_s, self.end_s, (self.step_m,)
+        if self.sensor == "rangefinder":
+            return sp.FK_RANGE_DROPOUT, self.start_s, self.end_s, ()
+        if self.sensor == "mag":
+            # the world field turned by −error reads as a heading that much too high
+            return (sp.FK_MAG_FIELD, self.start_s, self.end_s,
+                    (*self.field_t, -self.heading_error_rad))
+        return (sp.FK_IMU_BIAS, self.start_s, self.end_s,
+                (*self.gyro_bias_rad_s, *self.accel_bias_m_s2))
+
+    def to_dict(self) -> dict:
+        """JSON-ready (SI; the end is None for a fault that lasts to the end)."""
+        d = {"sensor": self.sensor, "kind": self.kind, "start_s": self.start_s,
+             "end_s": self.end_s if math.isfinite(self.end_s) else None}
+        if self.sensor == "baro":
+            d["step_m"] = self.step_m
+        elif self.sensor == "mag":
+            d["field_t"] = list(self.field_t)
+            d["heading_error_deg"] = math.degrees(self.heading_error_rad)
+        elif self.sensor == "imu":
+            d["gyro_bias_rad_s"] = list(self.gyro_bias_rad_s)
+            d["accel_bias_m_s2"] = list(self.accel_bias_m_s2)
+        return d
+
+
+@dataclass(frozen=True)
+class Failsafe:
+    """The position-loss failsafe (PX4's COM_POS_FS_DELAY): with no GPS position fused
+    for ``pos_loss_delay_s`` the vehicle holds the estimated point on the remaining
+    sensors for ``hold_s``, then lands vertically there (the land segment's speeds).
+    On for a mission with ``[[faults]]`` or a ``[failsafe]`` table, flown on a board
+    with a GPS."""
+
+    pos_loss_delay_s: float = 1.0
+    hold_s: float = 5.0
+
+
 @dataclass(frozen=True)
 class Mission:
     """A validated mission. ``start`` is "ground" (resting on the gear; the first
@@ -141,6 +223,8 @@ class Mission:
     description: str = ""
     start: str = "ground"
     file: str | None = None
+    faults: tuple[Fault, ...] = ()
+    failsafe: Failsafe | None = None  # None: off (the file has no faults nor [failsafe])
 
     @property
     def land(self) -> Land | None:

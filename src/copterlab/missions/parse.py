@@ -8,6 +8,7 @@ file with segments numbered from 1 (``segments.3.speed_m_s``).
 from __future__ import annotations
 
 import difflib
+import math
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -22,8 +23,11 @@ from copterlab.missions.envelope import (
 )
 from copterlab.missions.mission import (
     _DEG,
+    FAULT_KINDS,
     SEGMENT_KINDS,
     Circle,
+    Failsafe,
+    Fault,
     Goto,
     Hover,
     Land,
@@ -88,12 +92,20 @@ def mission_from_dict(d: Mapping[str, Any], *, file: str | None = None,
     _check_order(segs, start, file)
     req_t = top.table("requirements", _REQUIREMENTS)
     wind_t = top.table("wind", _WIND)
+    raw_faults = top.array_of_tables("faults")
+    if len(raw_faults) > MAX_MISSION_FAULTS:
+        top.fail("faults", f"at most {MAX_MISSION_FAULTS} faults, got {len(raw_faults)}")
+    faults = tuple(_fault(item, i, file) for i, item in enumerate(raw_faults, 1))
+    fs_t = top.table("failsafe", _FAILSAFE)
+    failsafe = None
+    if fs_t is not None or faults:
+        failsafe = _failsafe(fs_t) if fs_t is not None else Failsafe()
     return Mission(
         name=name, segments=tuple(segs),
         requirements=_requirements(req_t) if req_t is not None else Requirements(),
         wind=_wind(wind_t) if wind_t is not None else None,
         source=top.string("source", ""), description=top.string("description", ""),
-        start=start, file=file)
+        start=start, file=file, faults=faults, failsafe=failsafe)
 
 
 # ---------------------------------------------------------------------------
@@ -162,7 +174,8 @@ def _number(v: object, key: str, file: str | None) -> float:
 
 # ---------------------------------------------------------------------------
 # building the mission
-_TOP = ("name", "source", "description", "start", "segments", "requirements", "wind")
+_TOP = ("name", "source", "description", "start", "segments", "requirements", "wind",
+        "faults", "failsafe")
 _SEG_KEYS: dict[str, tuple[str, ...]] = {
     "takeoff": ("kind", "altitude_m", "climb_rate_m_s"),
     "goto": ("kind", "point_m", "distance_m", "speed_m_s"),
@@ -178,6 +191,21 @@ _REQUIREMENTS = ("hover_altitude_error_max_m", "hover_altitude_error_rms_m", "se
 _WIND = ("constant_m_s", "gust", "turbulence", "seed")
 _GUST = ("amplitude_m_s", "start_s", "duration_s")
 UNTIL_OPTIONS = ("battery_reserve",)
+_FAULT_KEYS: dict[str, tuple[str, ...]] = {
+    "gps": ("sensor", "kind", "start_s", "duration_s"),
+    "baro": ("sensor", "kind", "start_s", "duration_s", "step_m"),
+    "rangefinder": ("sensor", "kind", "start_s", "duration_s"),
+    "mag": ("sensor", "kind", "start_s", "duration_s", "field_t", "heading_error_deg"),
+    "imu": ("sensor", "kind", "start_s", "duration_s", "gyro_bias_rad_s", "accel_bias_m_s2"),
+}
+_FAILSAFE = ("pos_loss_delay_s", "hold_s")
+MAX_MISSION_FAULTS = 12  # copterlab.sensors.pack.MAX_SCRIPTED_FAULTS
+# the largest fault magnitudes accepted: a barometer step of 100 m, a field of 1 mT
+# (20 x the earth's), a gyro bias of 1 rad/s, an accelerometer bias of 1 g
+MAX_BARO_STEP_M = 100.0
+MAX_FIELD_T = 1e-3
+MAX_GYRO_BIAS_RAD_S = 1.0
+MAX_ACCEL_BIAS_M_S2 = 9.80665
 
 
 
@@ -243,6 +271,96 @@ def _segment(item: object, i: int, file: str | None) -> Segment:
     if vdesc < vfin:
         t.fail("descent_m_s", f"must be >= final_approach_m_s ({vfin:g} m/s), got {vdesc:g}")
     return Land(descent_m_s=vdesc, final_approach_m_s=vfin, max_touchdown_m_s=vmax)
+
+
+def _fault(item: object, i: int, file: str | None) -> Fault:
+    prefix = f"faults.{i}"
+    if not isinstance(item, Mapping):
+        raise MissionError(prefix, f"expected a table, got {type_name(item)}", file=file)
+    if "sensor" not in item:
+        raise MissionError(f"{prefix}.sensor", "missing required value (one of "
+                           f"{', '.join(FAULT_KINDS)})", file=file)
+    sensor = item["sensor"]
+    if not isinstance(sensor, str) or sensor not in FAULT_KINDS:
+        close = difflib.get_close_matches(str(sensor), list(FAULT_KINDS), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise MissionError(f"{prefix}.sensor", f"unknown sensor {sensor!r} (one of "
+                           f"{', '.join(FAULT_KINDS)}{hint})", file=file)
+    kinds = FAULT_KINDS[sensor]
+    t = _Table(item, prefix, file, _FAULT_KEYS[sensor])
+    kind = t.string("kind")
+    if kind not in kinds:
+        t.fail("kind", f"unknown fault kind {kind!r} for sensor {sensor!r} (its kinds: "
+               f"{', '.join(kinds)})")
+    start = t.nonnegative("start_s")
+    duration = t.bounded("duration_s", MAX_MISSION_S, "s", None)
+    if duration is None:
+        if sensor in ("gps", "rangefinder", "mag"):
+            t.fail("duration_s", f"missing required value (a {sensor} {kind} ends)")
+        duration = float("inf")
+    if sensor == "baro":
+        step = t.number("step_m")
+        if step == 0.0 or abs(step) > MAX_BARO_STEP_M:
+            t.fail("step_m", f"must be nonzero and within ±{MAX_BARO_STEP_M:g} m, got {step:g}")
+        return Fault(sensor, kind, start, duration, step_m=step)
+    if sensor == "mag":
+        if not t.has("field_t") and not t.has("heading_error_deg"):
+            t.fail("field_t", "missing required value (or give heading_error_deg)")
+        field = t.vector("field_t", 3, "[north, east, down] in T", (0.0, 0.0, 0.0),
+                         limit=MAX_FIELD_T, unit="T")
+        err = t.number("heading_error_deg", 0.0)
+        if t.has("heading_error_deg") and not (0.0 < abs(err) <= 180.0):
+            t.fail("heading_error_deg", f"must be nonzero and within ±180 deg, got {err:g}")
+        if t.has("field_t") and not any(field):
+            t.fail("field_t", "must not be all zero")
+        return Fault(sensor, kind, start, duration, field_t=field,
+                     heading_error_rad=err * _DEG)
+    if sensor == "imu":
+        if not t.has("gyro_bias_rad_s") and not t.has("accel_bias_m_s2"):
+            t.fail("gyro_bias_rad_s", "missing required value (or give accel_bias_m_s2)")
+        gyro = t.vector("gyro_bias_rad_s", 3, "[x, y, z] in rad/s (body FRD)", (0.0,) * 3,
+                        limit=MAX_GYRO_BIAS_RAD_S, unit="rad/s")
+        accel = t.vector("accel_bias_m_s2", 3, "[x, y, z] in m/s² (body FRD)", (0.0,) * 3,
+                         limit=MAX_ACCEL_BIAS_M_S2, unit="m/s²")
+        for k, v in (("gyro_bias_rad_s", gyro), ("accel_bias_m_s2", accel)):
+            if t.has(k) and not any(v):
+                t.fail(k, "must not be all zero")
+        return Fault(sensor, kind, start, duration, gyro_bias_rad_s=gyro,
+                     accel_bias_m_s2=accel)
+    return Fault(sensor, kind, start, duration)
+
+
+def _failsafe(t: _Table) -> Failsafe:
+    d = Failsafe()
+    return Failsafe(pos_loss_delay_s=t.bounded("pos_loss_delay_s", 60.0, "s",
+                                               d.pos_loss_delay_s),
+                    hold_s=t.nonnegative("hold_s", d.hold_s))
+
+
+def check_faults(mission: Mission, duration_s: float, fitted) -> None:
+    """MissionError (naming the file and the fault's key) for a fault that starts or
+    ends outside the mission's ``duration_s`` (inf: a mission flown until the battery
+    reserve, no end), or that fails a sensor the board has not ``fitted`` (the sensor
+    profile's :attr:`~copterlab.sensors.SensorProfile.sensors`; None: the ideal board,
+    no sensors)."""
+    for i, f in enumerate(mission.faults, 1):
+        key = f"faults.{i}"
+        if fitted is None:
+            raise MissionError(f"{key}.sensor", f"a {f.label} needs a flight board with that "
+                               "sensor (--sensors; the ideal board reads the truth)",
+                               file=mission.file)
+        have = set(fitted)
+        need = {"gyro", "accel"} if f.sensor == "imu" else {f.sensor}
+        if not need & have:
+            raise MissionError(f"{key}.sensor", f"the board has no {f.sensor} (it has "
+                               f"{', '.join(fitted)})", file=mission.file)
+        if f.start_s >= duration_s:
+            raise MissionError(f"{key}.start_s", f"{f.start_s:g} s is outside the mission, "
+                               f"which lasts {duration_s:.6g} s", file=mission.file)
+        if math.isfinite(f.duration_s) and f.end_s > duration_s:
+            raise MissionError(f"{key}.duration_s", f"the fault ends at {f.end_s:g} s, "
+                               f"after the mission's end at {duration_s:.6g} s",
+                               file=mission.file)
 
 
 def _check_order(segs: list[Segment], start: str, file: str | None) -> None:

@@ -22,6 +22,12 @@ Models (docs/sensors.md):
 * rangefinder: height of its mount over the ground divided by cos(tilt), valid within
   its range limits;
 * ESC telemetry: each rotor's speed with noise and quantisation.
+
+Faults (the fault table ``SP_FAULTS``: the profile's GPS outages and a mission's
+scripted faults, :mod:`copterlab.sensors.pack` ``FK_*``) act on a sample whose time is
+inside their window: no GPS fix, a barometer step, no valid rangefinder return, a
+disturbed magnetic field, an IMU bias step. They add to the models' outputs and draw no
+noise, so every noise stream is what it is without them.
 """
 
 from __future__ import annotations
@@ -45,9 +51,17 @@ from copterlab.sensors.pack import (
     B_RES,
     EC_NOISE,
     EC_RES,
+    FK_BARO_STEP,
+    FK_GPS_OUTAGE,
+    FK_IMU_BIAS,
+    FK_MAG_FIELD,
+    FK_RANGE_DROPOUT,
+    FT_END,
+    FT_KIND,
+    FT_SIZE,
+    FT_START,
+    FT_V,
     GP_LATENCY_STEPS,
-    GP_N_OUTAGES,
-    GP_OUTAGES,
     GP_POS_NOISE,
     GP_VEL_NOISE,
     GP_WANDER_PHI,
@@ -87,7 +101,9 @@ from copterlab.sensors.pack import (
     SP_LEVER,
     SP_LPF,
     SP_LPF_C,
+    SP_FAULTS,
     SP_MAG,
+    SP_N_FAULTS,
     SP_NR,
     SP_ON,
     SP_RANGE,
@@ -340,6 +356,7 @@ def imu_step(k: int, t: float, x: np.ndarray, xdot: np.ndarray, SP: np.ndarray,
     a2 = SP[SP_LPF_C + 4]
     primed = ss[SS_PRIMED] > 0.0
     ss[SS_PRIMED] = 1.0
+    nf = int(SP[SP_N_FAULTS])
     for i in range(6):
         a = 0 if i < 3 else 1
         c = i - 3 * a
@@ -365,6 +382,8 @@ def imu_step(k: int, t: float, x: np.ndarray, xdot: np.ndarray, SP: np.ndarray,
         else:
             wn = n21
         v += SP[o + T_WHITE] * wn
+        if nf > 0:
+            v += _fault_sum(SP, FK_IMU_BIAS, t, i)
         if lpf > 0:
             s1 = SS_LPF + 2 * i
             if not primed:  # start at the steady state of the first input
@@ -405,18 +424,37 @@ def baro_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
     if SP[o + B_GE_M] > 0.0 and ge_h > 0.0 and h < ge_h:
         v -= SP[o + B_GE_M] * (1.0 - max(h, 0.0) / ge_h)
     ss[SS_BARO_DRIFT] = SP[o + B_DRIFT_PHI] * ss[SS_BARO_DRIFT] + SP[o + B_DRIFT_Q] * w1
+    if SP[SP_N_FAULTS] > 0.0:
+        v += _fault_sum(SP, FK_BARO_STEP, t, 0)
     y[Y_BARO_H] = _quantise(v, SP[o + B_RES])
     y[Y_BARO_NEW] = 1.0
     y[Y_BARO_T] = t
 
 
 @kernel
+def _fault_active(SP: np.ndarray, kind: int, t: float) -> bool:
+    """Whether a fault of ``kind`` has ``t`` inside its window [start, end)."""
+    for i in range(int(SP[SP_N_FAULTS])):
+        f = SP_FAULTS + i * FT_SIZE
+        if int(SP[f + FT_KIND]) == kind and SP[f + FT_START] <= t < SP[f + FT_END]:
+            return True
+    return False
+
+
+@kernel
+def _fault_sum(SP: np.ndarray, kind: int, t: float, c: int) -> float:
+    """Value ``c`` summed over the faults of ``kind`` active at ``t``."""
+    v = 0.0
+    for i in range(int(SP[SP_N_FAULTS])):
+        f = SP_FAULTS + i * FT_SIZE
+        if int(SP[f + FT_KIND]) == kind and SP[f + FT_START] <= t < SP[f + FT_END]:
+            v += SP[f + FT_V + c]
+    return v
+
+
+@kernel
 def _gps_fix(SP: np.ndarray, t: float) -> float:
-    o = SP_GPS
-    for i in range(int(SP[o + GP_N_OUTAGES])):
-        if SP[o + GP_OUTAGES + 2 * i] <= t < SP[o + GP_OUTAGES + 2 * i + 1]:
-            return 0.0
-    return 1.0
+    return 0.0 if _fault_active(SP, FK_GPS_OUTAGE, t) else 1.0
 
 
 @kernel
@@ -491,6 +529,15 @@ def mag_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
         x[IDX_QUAT], x[IDX_QUAT + 1], x[IDX_QUAT + 2], x[IDX_QUAT + 3])
     o = SP_MAG
     mn, me, md = SP[o + MA_FIELD_W], SP[o + MA_FIELD_W + 1], SP[o + MA_FIELD_W + 2]
+    if SP[SP_N_FAULTS] > 0.0 and _fault_active(SP, FK_MAG_FIELD, t):
+        # the disturbed world field: turned about down, plus the added field
+        turn = _fault_sum(SP, FK_MAG_FIELD, t, 3)
+        ct = math.cos(turn)
+        st = math.sin(turn)
+        mn, me = ct * mn - st * me, st * mn + ct * me
+        mn += _fault_sum(SP, FK_MAG_FIELD, t, 0)
+        me += _fault_sum(SP, FK_MAG_FIELD, t, 1)
+        md += _fault_sum(SP, FK_MAG_FIELD, t, 2)
     bx = r00 * mn + r10 * me + r20 * md
     by = r01 * mn + r11 * me + r21 * md
     bz = r02 * mn + r12 * me + r22 * md
@@ -528,6 +575,9 @@ def range_step(k: int, t: float, x: np.ndarray, SP: np.ndarray, ss: np.ndarray,
         if lo <= v <= hi:
             valid = 1.0
         v = min(max(v, lo), hi)
+    if SP[SP_N_FAULTS] > 0.0 and _fault_active(SP, FK_RANGE_DROPOUT, t):
+        valid = 0.0
+        v = hi
     y[Y_RANGE] = v
     y[Y_RANGE_VALID] = valid
     y[Y_RANGE_NEW] = 1.0

@@ -83,9 +83,7 @@ GP_WANDER_PHI = 4
 GP_WANDER_Q = 5  # 2
 GP_WANDER_S = 7  # 2
 GP_LATENCY_STEPS = 9
-GP_N_OUTAGES = 10
-GP_OUTAGES = 11  # MAX_OUTAGES × (start, end)
-SP_MAG = SP_GPS + GP_OUTAGES + 2 * MAX_OUTAGES
+SP_MAG = SP_GPS + 10
 MA_NOISE = 0
 MA_FIELD_W = 1  # 3, NED, T
 MA_HARD = 4  # 3, body, T
@@ -99,7 +97,28 @@ RF_POS = 3  # 3
 SP_ESC = SP_RANGE + 6
 EC_NOISE = 0
 EC_RES = 1
-SP_ROTORS = SP_ESC + 2  # n_rotors: each rotor's maximum speed, rad/s
+# the fault windows: the profile's GPS outages and a mission's scripted faults, one table
+# (SP_N_FAULTS rows of FT_SIZE: kind FK_*, start and end time, up to six values)
+SP_N_FAULTS = SP_ESC + 2
+SP_FAULTS = SP_N_FAULTS + 1  # MAX_FAULTS × FT_SIZE
+FT_KIND = 0
+FT_START = 1  # s
+FT_END = 2  # s (inf: to the end of the run)
+FT_V = 3  # 6 values, by kind:
+FT_SIZE = 9
+FK_GPS_OUTAGE = 1  # no fix
+FK_BARO_STEP = 2  # the barometer reads FT_V metres high
+FK_RANGE_DROPOUT = 3  # no valid return (the range reads its maximum, invalid)
+FK_MAG_FIELD = 4  # FT_V: a field added to the earth's (NED, T); FT_V + 3: the world
+                  # field turned by this angle about down (rad; the compass heading then
+                  # reads that much low)
+FK_IMU_BIAS = 5  # FT_V: a gyro bias (body, rad/s); FT_V + 3: an accelerometer bias (m/s²)
+FAULT_KINDS = {FK_GPS_OUTAGE: "gps outage", FK_BARO_STEP: "baro step",
+               FK_RANGE_DROPOUT: "rangefinder dropout", FK_MAG_FIELD: "mag disturbance",
+               FK_IMU_BIAS: "imu bias step"}
+MAX_SCRIPTED_FAULTS = 12  # a mission's [[faults]]
+MAX_FAULTS = MAX_OUTAGES + MAX_SCRIPTED_FAULTS
+SP_ROTORS = SP_FAULTS + MAX_FAULTS * FT_SIZE  # n_rotors: each rotor's maximum speed, rad/s
 SP_BASE_SIZE = SP_ROTORS
 
 # --- ss: state --------------------------------------------------------------------------
@@ -271,13 +290,16 @@ def lpf_coefficients(order: int, f_c: float, f_s: float) -> tuple[float, ...]:
 
 def pack_sensors(profile: SensorProfile, *, dt: float, seed: int = 0,
                  rotor_speed_max_rad_s: tuple[float, ...] = (), duration_s: float | None = None,
-                 gravity: float = G0) -> np.ndarray:
+                 gravity: float = G0, faults: tuple = ()) -> np.ndarray:
     """Pack ``profile`` for a run at physics step ``dt`` (s): the ``SP`` array.
 
     ``rotor_speed_max_rad_s`` (one per rotor) scales the vibration pickup and sizes the
     ESC telemetry. ``duration_s`` (when known) rejects a GPS latency no shorter than the
-    run. Raises SensorError for a rule the run breaks (a sensor faster than the physics,
-    a filter cutoff at or above the physics Nyquist frequency)."""
+    run. ``faults``: scripted sensor faults, each (FK_* kind, start s, end s, values),
+    packed after the profile's GPS outages in the one fault table
+    (:meth:`copterlab.missions.Fault.packed` gives a mission's). Raises SensorError for a
+    rule the run breaks (a sensor faster than the physics, a filter cutoff at or above
+    the physics Nyquist frequency, more than MAX_SCRIPTED_FAULTS faults)."""
     if not (dt > 0.0 and math.isfinite(dt)):
         raise SensorError("dt", f"must be a finite time step > 0 s, got {dt!r}")
     nr = len(rotor_speed_max_rad_s)
@@ -340,10 +362,8 @@ def pack_sensors(profile: SensorProfile, *, dt: float, seed: int = 0,
             SP[o + GP_WANDER_Q + c] = g.wander_m[c] * math.sqrt(1.0 - phi * phi)
             SP[o + GP_WANDER_S + c] = g.wander_m[c]
         SP[o + GP_LATENCY_STEPS] = round(g.latency_s / dt)
-        SP[o + GP_N_OUTAGES] = len(g.outages_s)
-        for i, (a, e) in enumerate(g.outages_s):
-            SP[o + GP_OUTAGES + 2 * i] = a
-            SP[o + GP_OUTAGES + 2 * i + 1] = e
+        for a, e in g.outages_s:
+            _pack_fault(SP, FK_GPS_OUTAGE, a, e, ())
     m = profile.mag
     if m is not None:
         f_s = _rate(profile, "mag", m.rate_hz, dt)
@@ -375,14 +395,41 @@ def pack_sensors(profile: SensorProfile, *, dt: float, seed: int = 0,
         SP[SP_RATIO + SN_ESC] = f_phys / f_s
         SP[SP_ESC + EC_NOISE] = e.noise_rad_s
         SP[SP_ESC + EC_RES] = e.resolution_rad_s
+    if len(faults) > MAX_SCRIPTED_FAULTS:
+        raise SensorError("faults", f"at most {MAX_SCRIPTED_FAULTS} scripted faults, got "
+                          f"{len(faults)}")
+    for kind, start, end, values in faults:
+        _pack_fault(SP, kind, start, end, values)
     return SP
 
 
+def _pack_fault(SP: np.ndarray, kind: int, start: float, end: float, values) -> None:
+    """Append one window to the fault table."""
+    i = int(SP[SP_N_FAULTS])
+    o = SP_FAULTS + i * FT_SIZE
+    SP[o + FT_KIND] = kind
+    SP[o + FT_START] = start
+    SP[o + FT_END] = end
+    vals = tuple(values)
+    SP[o + FT_V : o + FT_V + len(vals)] = vals
+    SP[SP_N_FAULTS] = i + 1
+
+
+def fault_windows(SP: np.ndarray) -> list[tuple[int, float, float, tuple[float, ...]]]:
+    """The packed fault table: (FK_* kind, start s, end s, the six values) per row."""
+    out = []
+    for i in range(int(SP[SP_N_FAULTS])):
+        o = SP_FAULTS + i * FT_SIZE
+        out.append((int(SP[o + FT_KIND]), float(SP[o + FT_START]), float(SP[o + FT_END]),
+                    tuple(float(v) for v in SP[o + FT_V : o + FT_V + 6])))
+    return out
+
+
 def sensors_for_airframe(profile: SensorProfile, airframe: Airframe, *, dt: float,
-                         seed: int = 0,
-                         duration_s: float | None = None) -> np.ndarray:
+                         seed: int = 0, duration_s: float | None = None,
+                         faults: tuple = ()) -> np.ndarray:
     """:func:`pack_sensors` with the rotors of ``airframe``."""
-    return pack_sensors(profile, dt=dt, seed=seed, duration_s=duration_s,
+    return pack_sensors(profile, dt=dt, seed=seed, duration_s=duration_s, faults=faults,
                         rotor_speed_max_rad_s=tuple(r.speed_max_rad_s
                                                     for r in airframe.rotors))
 

@@ -198,14 +198,28 @@ def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     spec = mission.wind if wind is None else wind
     E, duration = mission_events(airframe, mission, compiled, land_detector=land_detector,
                                  hover_command=float(np.mean(u0[:airframe.n_rotors])))
+    check_mission_faults(mission, compiled, sensing)
     SP = EP = None
     if sensing is not None:
-        SP, EP = sensing.pack(airframe, dt=dt, seed=sensor_seed, duration_s=duration)
+        SP, EP = sensing.pack(airframe, dt=dt, seed=sensor_seed, duration_s=duration,
+                              faults=tuple(f.packed() for f in mission.faults))
     setup = loop_setup(x0=x0, u0=u0, P=pack_params(airframe), ctrl=ctrl, Rp=compiled.Rp,
                        E=E, W=pack_wind(spec), guards=limits, dt=dt, SP=SP, EP=EP)
     return MissionRun(airframe, design, mission, compiled, controller, ctrl, setup,
                       int(math.ceil(duration / dt)), duration, limits, spec, h0, sensing,
                       int(sensor_seed))
+
+
+def check_mission_faults(mission, compiled, sensing) -> None:
+    """MissionError for a scripted fault (``[[faults]]``) the flight cannot fly: outside
+    the compiled mission's duration, or on a sensor the board lacks
+    (:func:`copterlab.missions.parse.check_faults`)."""
+    if not getattr(mission, "faults", ()):
+        return
+    from copterlab.missions.parse import check_faults
+
+    check_faults(mission, compiled.duration_s,
+                 None if sensing is None else sensing.profile.sensors)
 
 
 def mission_outcome(run: MissionRun, *, time_s: np.ndarray, states: np.ndarray,
@@ -370,6 +384,17 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
             XE = np.concatenate([o.estimate for o in logs]) if logs else None
             if XE is not None:
                 extra.update(estimate_columns(XE))
+        fault_info = failsafe = None
+        if mission.faults or mission.failsafe is not None:
+            from copterlab.sim.loop.layout import failsafe_record
+            from copterlab.sim.loop.sensing import fault_columns, fault_detections
+
+            if mission.failsafe is not None and sensing is not None:
+                failsafe = failsafe_record(bundle.part("events"), setup.E)
+                ev = {**ev, **{k: failsafe[k] for k in (
+                    "position_lost_time_s", "failsafe_land_time_s", "range_lost_time_s")}}
+            extra.update(fault_columns(mission.faults, t, failsafe))
+            fault_info = fault_detections(mission.faults, {"time_s": t, **extra}, failsafe)
         res = SimResult(time_s=t, states=Xa, inputs=Ua, state_names=airframe.state_names,
                         input_names=airframe.input_names,
                         servo_names=tuple(s.name for s in airframe.servos),
@@ -394,6 +419,9 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
                 "guard": tripped, "guard_limits": limits.to_dict()}
         if sensing is not None:
             info["sensing"] = {**sensing.describe(), "seed": int(sensor_seed)}
+        if fault_info is not None:
+            info["faults"] = fault_info
+            info["failsafe"] = failsafe
         tables = None
         if sensing is not None and log_sensors:
             from copterlab.sim.loop.sensing import sensor_sample_tables

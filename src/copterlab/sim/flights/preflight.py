@@ -28,6 +28,29 @@ def flight_refusal(mission, airframe, sensing, *, argument: str = "--sensors") -
     if mission.until_battery and not airframe.has_propulsion:
         return (f"{mission.name}: flying until the battery reserve needs an airframe with "
                 f"propulsion data ({airframe.name} has none: no battery to run down)")
+    if getattr(mission, "faults", ()):
+        return _fault_refusal(mission, airframe, sensing)
+    return None
+
+
+def _fault_refusal(mission, airframe, sensing) -> str | None:
+    """A scripted fault the flight cannot fly (outside the mission, on a sensor the
+    board lacks), as :func:`copterlab.sim.flights.flight.check_mission_faults` finds it
+    when the flight is set up; the mission compiled from the gear's resting altitude
+    (a ground start: the start's static sink changes its length by far less than a
+    millisecond)."""
+    from copterlab.missions import compile_mission
+    from copterlab.sim.flights.flight import check_mission_faults
+    from copterlab.sim.loop.closed_loop import resting_altitude
+
+    h = resting_altitude(airframe)
+    compiled = compile_mission(mission, start_altitude_m=h + (1.0 if mission.start == "air"
+                                                              else 0.0),
+                               start_yaw_rad=0.0, ground_altitude_m=h)
+    try:
+        check_mission_faults(mission, compiled, sensing)
+    except InputError as exc:
+        return str(exc)
     return None
 
 

@@ -80,7 +80,14 @@ E_LND_LOW_THR = 15  # low thrust: collective <= this (LNDMC_LOW_T_THR x the hove
 E_LND_V_DESC = 16  # not descending: the estimate's descent, low-passed over a stage,
                    # below this (half the final approach's speed), m/s
 E_LND_TRIG_S = 17  # LNDMC_TRIG_TIME: the three stages' time together, s
-E_SIZE = 18
+# the position-loss failsafe (PX4's COM_POS_FS_DELAY; a mission's [failsafe]): with no GPS
+# position fused for E_FS_DELAY (the EKF's fused flag; another estimator: no fix
+# arriving), hold the estimated point E_FS_HOLD_S, then land there (E_GROUND_ALT,
+# E_V_FAST, E_H_SLOW, E_V_FINAL); the rangefinder's loss is recorded after the same delay
+E_FS_ON = 18
+E_FS_DELAY = 19  # s
+E_FS_HOLD_S = 20  # s
+E_SIZE = 21
 POLICY_NONE = 0
 POLICY_LAND = 1
 POLICY_THROTTLE_CUT = 2
@@ -100,7 +107,16 @@ EV_T_LANDED = 10
 EV_LND_STAGE = 11  # 0 moving, 1 ground contact, 2 maybe landed
 EV_T_CONTACT = 12  # when it last entered ground contact, s
 EV_LND_VZ = 13  # the estimate's vertical velocity low-passed over a stage, m/s
-EV_SIZE = 14
+EV_FS_T_GPS = 14  # the failsafe: the last time a GPS position was fused, s
+EV_FS_LOST = 15  # 1 once the position is lost (no GPS fused for E_FS_DELAY)
+EV_FS_T_LOST = 16
+EV_FS_HOLD = 17  # 3: the estimated point held (the controller's frame, NED, m)
+EV_FS_YAW = 20  # the reference heading held, rad
+EV_FS_RANGE = 21  # the rangefinder: 0 none fused yet, 1 fused, 2 lost (once fused,
+                 # none for E_FS_DELAY: recorded once)
+EV_FS_T_RANGE = 22  # the last time a range was fused, s
+EV_FS_T_RANGE_LOST = 23  # when it was lost, s
+EV_SIZE = 24
 
 # --- per-run summary (folded in after every physics step when Q_SUMMARY is set) ----------
 SM_STEPS = 0  # physics steps flown
@@ -305,6 +321,18 @@ def event_record(ev: np.ndarray) -> dict:
         "touchdown_speed_m_s": float(ev[EV_VZ_TOUCHDOWN]) if ev[EV_TOUCHDOWN] else None,
         "land_detected_time_s": float(ev[EV_T_LANDED]) if ev[EV_LANDED] else None,
     }
+
+
+def failsafe_record(ev: np.ndarray, E: np.ndarray) -> dict:
+    """The position-loss failsafe's record (times in s; None: did not happen)."""
+    lost = bool(ev[EV_FS_LOST])
+    return {
+        "position_lost_time_s": float(ev[EV_FS_T_LOST]) if lost else None,
+        "failsafe_land_time_s": float(ev[EV_FS_T_LOST] + E[E_FS_HOLD_S]) if lost else None,
+        "last_gps_fused_s": float(ev[EV_FS_T_GPS]),
+        "range_lost_time_s": float(ev[EV_FS_T_RANGE_LOST]) if ev[EV_FS_RANGE] == 2.0
+        else None,
+        "pos_loss_delay_s": float(E[E_FS_DELAY]), "hold_s": float(E[E_FS_HOLD_S])}
 
 
 def new_summary() -> np.ndarray:

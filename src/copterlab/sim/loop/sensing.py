@@ -49,12 +49,14 @@ class Sensing:
         return self.profile.name
 
     def pack(self, airframe, *, dt: float, seed: int = 0,
-             duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+             duration_s: float | None = None, faults: tuple = ()) -> tuple[np.ndarray, np.ndarray]:
         """The loop's (SP, EP) for one run of ``airframe`` at step ``dt`` (sensor noise
-        from ``seed``). Raises SensorError/InputError for a rule the run breaks."""
+        from ``seed``; ``faults``: a mission's scripted faults, each
+        :meth:`copterlab.missions.Fault.packed`). Raises SensorError/InputError for a
+        rule the run breaks."""
         check_seed(seed)
         SP = sensors_for_airframe(self.profile, airframe, dt=dt, seed=seed,
-                                  duration_s=duration_s)
+                                  duration_s=duration_s, faults=faults)
         floor = {} if self.profile.ekf_gps_noise is None else {
             "gps_sigma_floor": self.profile.ekf_gps_noise}
         return SP, pack_estimator(self.estimator, SP, self.profile,
@@ -248,3 +250,78 @@ def chain_delay_s(SP: np.ndarray) -> float:
     resp = sensor_chain(SP)
     w = 1e-3
     return float(-np.angle(resp(np.array([w]))[0]) / w)
+
+
+# --- scripted sensor faults in the log (docs/estimation.md "Sensor faults") -------------
+# the test-ratio columns that show each fault kind's detection (copterlab.logschema)
+_DETECTED_BY = {"baro": ("test_baro",), "mag": ("test_heading",),
+                "imu": ("test_gps_pos", "test_gps_vel", "test_baro", "test_heading",
+                        "test_range"),
+                "gps": ("test_gps_pos", "test_gps_vel"), "rangefinder": ("test_range",)}
+DETECT_AFTER_END_S = 10.0  # a detection counts up to this long after the fault's end
+
+
+def fault_columns(faults, time_s: np.ndarray, failsafe: dict | None) -> dict[str, np.ndarray]:
+    """The log's ``fault`` column (the number, from 1, of the latest-started fault whose
+    window holds the row's time; 0 none) and, with the failsafe on, ``position_lost``
+    (1 from its trip on)."""
+    from copterlab import logschema as ls
+
+    t = np.asarray(time_s, dtype=float)
+    active = np.zeros(t.size)
+    best = np.full(t.size, -np.inf)
+    for i, f in enumerate(faults, 1):
+        on = (t >= f.start_s) & (t < f.end_s) & (f.start_s >= best)
+        active[on] = i
+        best[on] = f.start_s
+    cols = {ls.FAULT: active}
+    if failsafe is not None:
+        lost = failsafe.get("position_lost_time_s")
+        cols[ls.POSITION_LOST] = (t >= lost).astype(float) if lost is not None \
+            else np.zeros(t.size)
+    return cols
+
+
+def fault_detections(faults, columns: dict, failsafe: dict | None) -> list[dict]:
+    """Each fault (:meth:`copterlab.missions.Fault.to_dict`) with when the board
+    detected it (``detected_s``, None: not detected) and how (``detected_by``):
+
+    * a GPS outage: the position-loss failsafe's trip (no GPS position fused for its
+      delay), else a GPS test ratio above 1 (a fix rejected when the outage ends);
+    * a rangefinder dropout: the rangefinder's loss (none fused for the same delay),
+      else its test ratio above 1;
+    * a baro step, a magnetic disturbance: that sensor's test ratio above 1 (a sample
+      rejected by the EKF's innovation gate), first at or after the fault's start;
+    * an IMU bias step: any test ratio above 1 (the IMU has no innovation of its own:
+      its bias shows in the others').
+
+    A test ratio is seen at the log's rows (each holds the last value), until
+    DETECT_AFTER_END_S after the fault's end."""
+    t = np.asarray(columns["time_s"], dtype=float)
+    out = []
+    for i, f in enumerate(faults, 1):
+        d = {"index": i, **f.to_dict(), "detected_s": None, "detected_by": None}
+        t_end = f.end_s + DETECT_AFTER_END_S
+        if f.sensor in ("gps", "rangefinder") and failsafe is not None:
+            key = "position_lost_time_s" if f.sensor == "gps" else "range_lost_time_s"
+            tl = failsafe.get(key)
+            if tl is not None and f.start_s <= tl <= t_end:
+                d["detected_s"] = float(tl)
+                d["detected_by"] = ("position lost (no GPS position fused for "
+                                    f"{failsafe['pos_loss_delay_s']:g} s)"
+                                    if f.sensor == "gps" else
+                                    "rangefinder lost (no range fused for "
+                                    f"{failsafe['pos_loss_delay_s']:g} s)")
+        if d["detected_s"] is None:
+            win = (t >= f.start_s) & (t <= t_end)
+            best = None
+            for col in _DETECTED_BY[f.sensor]:
+                if col not in columns:
+                    continue
+                hit = np.flatnonzero(win & (np.asarray(columns[col]) > 1.0))
+                if hit.size and (best is None or t[hit[0]] < best[0]):
+                    best = (float(t[hit[0]]), col)
+            if best is not None:
+                d["detected_s"], d["detected_by"] = best[0], f"{best[1]} > 1 (rejected)"
+        out.append(d)
+    return out

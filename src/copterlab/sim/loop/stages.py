@@ -40,7 +40,7 @@ import numpy as np
 
 from copterlab.airframe.model import IDX_POS, IDX_QUAT, IDX_ROTOR, IDX_VEL
 from copterlab.control import registry as controllers
-from copterlab.control.cascade import REF_POS, REF_SIZE
+from copterlab.control.cascade import REF_ACC, REF_POS, REF_SIZE, REF_VEL, REF_YAW, REF_YAW_RATE
 from copterlab.dynamics import (
     MOTOR_ELECTRIC,
     P_GLOBAL_SIZE,
@@ -56,13 +56,17 @@ from copterlab.dynamics import (
     supply_voltage,
 )
 from copterlab.estimation.layout import (
+    EO_FUSED,
     EO_SIZE,
     EP_HAS_BARO,
     EP_HAS_GPS,
     EP_HAS_RANGE,
     EP_KIND,
     ES_SIZE,
+    EST_EKF,
     EST_TRUTH,
+    MG_GPS_POS,
+    MG_RANGE,
     XE_SIZE,
 )
 from copterlab.estimation.step import estimator_init, estimator_step
@@ -81,9 +85,16 @@ from copterlab.sensors.pack import (
     SS_BASE_SIZE,
     SS_GPS_WANDER,
     Y_BASE_SIZE,
+    Y_GPS_FIX,
+    Y_GPS_NEW,
+    Y_RANGE_NEW,
+    Y_RANGE_VALID,
 )
 from copterlab.sim.loop.layout import (
     E_CELLS,
+    E_FS_DELAY,
+    E_FS_HOLD_S,
+    E_FS_ON,
     E_GROUND_ALT,
     E_H_SLOW,
     E_LND_LOW_THR,
@@ -102,6 +113,14 @@ from copterlab.sim.loop.layout import (
     E_V_FAST,
     E_V_FINAL,
     EV_ALT_LATCH,
+    EV_FS_HOLD,
+    EV_FS_LOST,
+    EV_FS_RANGE,
+    EV_FS_T_GPS,
+    EV_FS_T_LOST,
+    EV_FS_T_RANGE,
+    EV_FS_T_RANGE_LOST,
+    EV_FS_YAW,
     EV_LANDED,
     EV_LATCHED,
     EV_LND_HELD,
@@ -242,7 +261,25 @@ def reference_stage(t: float, x: np.ndarray, u: np.ndarray, Pw: np.ndarray, Rp: 
     if ev[EV_LATCHED] > 0.0 and policy == POLICY_LAND:
         landing_reference(t - ev[EV_T_LATCH], ev[EV_ALT_LATCH], E[E_GROUND_ALT],
                           E[E_V_FAST], E[E_H_SLOW], E[E_V_FINAL], ref)
+    if ev[EV_FS_LOST] > 0.0:
+        failsafe_reference(t, E, ev, ref)
     return v_bus
+
+
+@kernel
+def failsafe_reference(t: float, E: np.ndarray, ev: np.ndarray, ref: np.ndarray) -> None:
+    """The position-loss failsafe's reference: the estimated point and heading held at
+    the loss, still, for ``E_FS_HOLD_S``; then the vertical landing from there."""
+    for c in range(3):
+        ref[REF_POS + c] = ev[EV_FS_HOLD + c]
+        ref[REF_VEL + c] = 0.0
+        ref[REF_ACC + c] = 0.0
+    ref[REF_YAW] = ev[EV_FS_YAW]
+    ref[REF_YAW_RATE] = 0.0
+    tau = t - ev[EV_FS_T_LOST] - E[E_FS_HOLD_S]
+    if tau > 0.0:
+        landing_reference(tau, -ev[EV_FS_HOLD + 2], E[E_GROUND_ALT], E[E_V_FAST],
+                          E[E_H_SLOW], E[E_V_FINAL], ref)
 
 
 # --- 2., 3. sensors and estimator ---------------------------------------------------------
@@ -348,6 +385,47 @@ def estimator_stage(t: float, x: np.ndarray, SP: np.ndarray, EP: np.ndarray,
 
 
 @kernel
+def failsafe_stage(t: float, SP: np.ndarray, EP: np.ndarray, ys: np.ndarray,
+                   est: np.ndarray, nx: int, E: np.ndarray, ev: np.ndarray,
+                   ref: np.ndarray) -> None:
+    """The position-loss failsafe's monitor (``E_FS_ON``), after the estimator: the
+    last time a GPS position was fused (the EKF's fused flag; another estimator: a fix
+    arrived) and, with none for ``E_FS_DELAY`` before the mission's landing or a
+    battery latch, the loss (``EV_FS_LOST``): the estimated point and the reference
+    heading are held from then (:func:`failsafe_reference`). The rangefinder's loss
+    (fused once, then none for the same delay) is recorded too, once."""
+    if E[E_FS_ON] <= 0.0:
+        return
+    o_y, o_xdot, o_xc, o_eo = sensing_parts(SP, nx)
+    ekf = int(EP[EP_KIND]) == EST_EKF
+    if ekf:
+        gps = est[o_eo + EO_FUSED + MG_GPS_POS] > 0.0
+    else:
+        gps = ys[o_y + Y_GPS_NEW] > 0.0 and ys[o_y + Y_GPS_FIX] > 0.0
+    if gps:
+        ev[EV_FS_T_GPS] = t
+    if EP[EP_HAS_RANGE] > 0.0:
+        if ekf:
+            rng = est[o_eo + EO_FUSED + MG_RANGE] > 0.0
+        else:
+            rng = ys[o_y + Y_RANGE_NEW] > 0.0 and ys[o_y + Y_RANGE_VALID] > 0.0
+        if rng:
+            ev[EV_FS_T_RANGE] = t
+            if ev[EV_FS_RANGE] == 0.0:
+                ev[EV_FS_RANGE] = 1.0
+        elif ev[EV_FS_RANGE] == 1.0 and t - ev[EV_FS_T_RANGE] > E[E_FS_DELAY]:
+            ev[EV_FS_RANGE] = 2.0
+            ev[EV_FS_T_RANGE_LOST] = t
+    if (ev[EV_FS_LOST] == 0.0 and EP[EP_HAS_GPS] > 0.0 and ev[EV_LATCHED] == 0.0
+            and t < E[E_TOUCH_ARM_T] and t - ev[EV_FS_T_GPS] > E[E_FS_DELAY]):
+        ev[EV_FS_LOST] = 1.0
+        ev[EV_FS_T_LOST] = t
+        for c in range(3):
+            ev[EV_FS_HOLD + c] = est[o_xc + c]
+        ev[EV_FS_YAW] = ref[REF_YAW]
+
+
+@kernel
 def log_sensing(j: int, SP: np.ndarray, ys: np.ndarray, est: np.ndarray, nx: int,
                 XEL: np.ndarray) -> None:
     """Log row ``j`` of the estimate and the estimator's outputs: ``XEL[j]`` =
@@ -379,7 +457,7 @@ def land_detect_stage(t: float, dt_c: float, xc: np.ndarray, u_cmd: np.ndarray, 
         return
     third = E[E_LND_TRIG_S] / 3.0
     ev[EV_LND_VZ] += (xc[5] - ev[EV_LND_VZ]) * min(1.0, dt_c / third)
-    if not (ev[EV_LATCHED] > 0.0 or t >= E[E_TOUCH_ARM_T]):
+    if not (ev[EV_LATCHED] > 0.0 or ev[EV_FS_LOST] > 0.0 or t >= E[E_TOUCH_ARM_T]):
         return
     rot = max(abs(xc[10]), abs(xc[11]), abs(xc[12]))
     still = (abs(xc[5]) < E[E_LND_Z_VEL] and abs(ev[EV_LND_VZ]) < E[E_LND_V_DESC]
@@ -487,7 +565,8 @@ def touchdown_stage(t_end: float, x: np.ndarray, P: np.ndarray, E: np.ndarray,
                     ev: np.ndarray) -> None:
     """The first gear contact once touchdown detection is armed (the mission's land
     segment or the low-battery latch): its time and descent speed."""
-    if (ev[EV_TOUCHDOWN] == 0.0 and (ev[EV_LATCHED] > 0.0 or t_end >= E[E_TOUCH_ARM_T])
+    if (ev[EV_TOUCHDOWN] == 0.0 and (ev[EV_LATCHED] > 0.0 or ev[EV_FS_LOST] > 0.0
+                                     or t_end >= E[E_TOUCH_ARM_T])
             and gear_penetration(x, P) > 0.0):
         ev[EV_TOUCHDOWN] = 1.0
         ev[EV_T_TOUCHDOWN] = t_end
@@ -713,6 +792,7 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
                     YL[k - k0, i] = ys[o_y + i]
         if EP is not None:
             estimator_stage(t, x, SP, EP, ys, xe)
+            failsafe_stage(t, SP, EP, ys, xe, nx, E, ev, ref)
             xc = xe[ES_SIZE : ES_SIZE + nx]
         if kc == 0:
             flags = controllers.controller_step(xc, ref, C, cs, v_bus, wrench, u_cmd, ctrl)

@@ -75,6 +75,9 @@ def mission_events(airframe: Airframe, mission, compiled, *,
     cuts the motors only once it detects the landing and stops 1 s after that, the
     mission given ``LandDetector.trig_time_s`` + 5 s more to do it."""
     E, duration = _mission_events(airframe, mission, compiled)
+    failsafe = getattr(mission, "failsafe", None)
+    if failsafe is not None:
+        duration += _pack_failsafe(E, airframe, compiled, failsafe)
     if land_detector is not None:
         land = compiled.land
         if land is None:
@@ -82,6 +85,36 @@ def mission_events(airframe: Airframe, mission, compiled, *,
         land_detector.pack_into(E, hover_command, land.final_approach_m_s)
         duration += land_detector.trig_time_s + 5.0
     return E, duration
+
+
+# the failsafe's landing: at most this far (m) from where the estimate puts the ground
+FAILSAFE_HEIGHT_MARGIN_M = 1.0
+
+
+def _pack_failsafe(E: np.ndarray, airframe: Airframe, compiled, failsafe) -> float:
+    """Turn the position-loss failsafe on in ``E`` (a mission's
+    :class:`copterlab.missions.mission.Failsafe`), landing at the mission's land
+    segment's speeds (the defaults of one without). Returns the time to add to the
+    flight: the hold and a landing from the highest reference point with the final
+    approach from FAILSAFE_HEIGHT_MARGIN_M above the ground (a height the estimate
+    can be that far wrong in; the run stops 1 s after touchdown anyway)."""
+    from copterlab.missions.mission import Land
+
+    land = compiled.land if compiled.land is not None else Land()
+    E[lo.E_FS_ON] = 1.0
+    E[lo.E_FS_DELAY] = failsafe.pos_loss_delay_s
+    E[lo.E_FS_HOLD_S] = failsafe.hold_s
+    E[lo.E_GROUND_ALT] = resting_altitude(airframe)
+    E[lo.E_V_FAST] = land.descent_m_s
+    E[lo.E_H_SLOW] = compiled.land_h_slow_m
+    E[lo.E_V_FINAL] = land.final_approach_m_s
+    top = max([compiled.start_altitude_m] + [
+        a for seg in compiled.mission.segments
+        for a in (getattr(seg, "altitude_m", None),
+                  seg.point_m[2] if getattr(seg, "point_m", None) is not None else None)
+        if a is not None])
+    return (failsafe.pos_loss_delay_s + failsafe.hold_s + top / land.descent_m_s
+            + (compiled.land_h_slow_m + FAILSAFE_HEIGHT_MARGIN_M) / land.final_approach_m_s)
 
 
 def _mission_events(airframe: Airframe, mission, compiled) -> tuple[np.ndarray, float]:
