@@ -200,14 +200,16 @@ class Fault:
 
 @dataclass(frozen=True)
 class Failsafe:
-    """The position-loss failsafe (PX4's COM_POS_FS_DELAY): with no GPS position fused
-    for ``pos_loss_delay_s`` the vehicle holds the estimated point on the remaining
-    sensors for ``hold_s``, then lands vertically there (the land segment's speeds).
-    On for a mission with ``[[faults]]`` or a ``[failsafe]`` table, flown on a board
-    with a GPS."""
+    """The failsafe (``[failsafe]``; on for a mission with ``[[faults]]``): a barometer,
+    compass or rangefinder whose every sample the EKF rejects for ``pos_loss_delay_s``
+    is declared failed and kept from the estimator; with no GPS position fused for
+    ``pos_loss_delay_s`` (PX4's COM_POS_FS_DELAY), or the barometer failed and no
+    rangefinder, the vehicle holds the estimated point on the remaining sensors for
+    ``hold_s``, then lands vertically there at the land segment's descent speed
+    (docs/estimation.md "Sensor faults")."""
 
     pos_loss_delay_s: float = 1.0
-    hold_s: float = 5.0
+    hold_s: float = 2.0
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,7 @@ from copterlab.sim.loop.core import (
     wind_columns,
 )
 from copterlab.sim.loop.layout import (
+    EV_FS_LOST,
     CRASH_SPEED_M_S,
     FLIP_TILT_RAD,
     FLYAWAY_DISTANCE_M,
@@ -142,6 +143,9 @@ class MissionRun:
     start_altitude_m: float
     sensing: object = None  # copterlab.sim.loop.sensing.Sensing (None: the true state)
     sensor_seed: int = 0
+    # physics steps of the mission itself: with the failsafe on, n_total adds the most
+    # its hold and landing may take, flown only once it has tripped
+    n_mission: int | None = None
 
 
 def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=None,
@@ -205,9 +209,15 @@ def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=No
                               faults=tuple(f.packed() for f in mission.faults))
     setup = loop_setup(x0=x0, u0=u0, P=pack_params(airframe), ctrl=ctrl, Rp=compiled.Rp,
                        E=E, W=pack_wind(spec), guards=limits, dt=dt, SP=SP, EP=EP)
+    n_mission = None
+    if mission.failsafe is not None:
+        from copterlab.sim.loop.start import failsafe_extension_s
+
+        n_mission = int(math.ceil((duration - failsafe_extension_s(compiled, mission.failsafe))
+                                  / dt))
     return MissionRun(airframe, design, mission, compiled, controller, ctrl, setup,
                       int(math.ceil(duration / dt)), duration, limits, spec, h0, sensing,
-                      int(sensor_seed))
+                      int(sensor_seed), n_mission)
 
 
 def check_mission_faults(mission, compiled, sensing) -> None:
@@ -341,9 +351,16 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
         status = "completed"
         tripped: dict | None = None
         k = 0
+        # with the failsafe on, fly the mission's own steps, and the rest only once it
+        # has tripped (its hold and landing)
+        limit = n_total if run.n_mission is None else run.n_mission
         try:
-            while k < n_total:
-                n = min(chunk, n_total - k)
+            while True:
+                if k >= limit and bundle.part("events")[EV_FS_LOST] > 0.0:
+                    limit = n_total
+                if k >= limit:
+                    break
+                n = min(chunk, limit - k)
                 out = closed_loop_run(setup, bundle, k, n, log_every,
                                       log_samples=log_sensors).valid()
                 logs.append(out if not logs else _drop_first(out))
@@ -392,7 +409,8 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
             if mission.failsafe is not None and sensing is not None:
                 failsafe = failsafe_record(bundle.part("events"), setup.E)
                 ev = {**ev, **{k: failsafe[k] for k in (
-                    "position_lost_time_s", "failsafe_land_time_s", "range_lost_time_s")}}
+                    "failsafe", "position_lost_time_s", "failsafe_land_time_s",
+                    "range_lost_time_s")}}
             extra.update(fault_columns(mission.faults, t, failsafe))
             fault_info = fault_detections(mission.faults, {"time_s": t, **extra}, failsafe)
         res = SimResult(time_s=t, states=Xa, inputs=Ua, state_names=airframe.state_names,

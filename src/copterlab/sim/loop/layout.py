@@ -80,10 +80,14 @@ E_LND_LOW_THR = 15  # low thrust: collective <= this (LNDMC_LOW_T_THR x the hove
 E_LND_V_DESC = 16  # not descending: the estimate's descent, low-passed over a stage,
                    # below this (half the final approach's speed), m/s
 E_LND_TRIG_S = 17  # LNDMC_TRIG_TIME: the three stages' time together, s
-# the position-loss failsafe (PX4's COM_POS_FS_DELAY; a mission's [failsafe]): with no GPS
-# position fused for E_FS_DELAY (the EKF's fused flag; another estimator: no fix
-# arriving), hold the estimated point E_FS_HOLD_S, then land there (E_GROUND_ALT,
-# E_V_FAST, E_H_SLOW, E_V_FINAL); the rangefinder's loss is recorded after the same delay
+# the failsafe (a mission's [failsafe]; on with its [[faults]]), after the estimator:
+# * a sensor whose every sample the EKF's innovation gate rejected for E_FS_DELAY
+#   (barometer, compass, rangefinder) is declared failed, and its samples are kept from
+#   the estimator from then on (as an autopilot's EKF declares a height source faulty);
+# * the position is lost when no GPS position was fused for E_FS_DELAY (PX4's
+#   COM_POS_FS_DELAY; the EKF's fused flag, another estimator: a fix arriving), or the
+#   height when the barometer has failed with no rangefinder fusing: hold the estimated
+#   point E_FS_HOLD_S, then land there at E_V_FAST down to the ground (E_GROUND_ALT)
 E_FS_ON = 18
 E_FS_DELAY = 19  # s
 E_FS_HOLD_S = 20  # s
@@ -108,15 +112,23 @@ EV_LND_STAGE = 11  # 0 moving, 1 ground contact, 2 maybe landed
 EV_T_CONTACT = 12  # when it last entered ground contact, s
 EV_LND_VZ = 13  # the estimate's vertical velocity low-passed over a stage, m/s
 EV_FS_T_GPS = 14  # the failsafe: the last time a GPS position was fused, s
-EV_FS_LOST = 15  # 1 once the position is lost (no GPS fused for E_FS_DELAY)
+EV_FS_LOST = 15  # FS_CAUSE_*: why the failsafe tripped (0: it has not)
 EV_FS_T_LOST = 16
 EV_FS_HOLD = 17  # 3: the estimated point held (the controller's frame, NED, m)
 EV_FS_YAW = 20  # the reference heading held, rad
-EV_FS_RANGE = 21  # the rangefinder: 0 none fused yet, 1 fused, 2 lost (once fused,
-                 # none for E_FS_DELAY: recorded once)
-EV_FS_T_RANGE = 22  # the last time a range was fused, s
-EV_FS_T_RANGE_LOST = 23  # when it was lost, s
-EV_SIZE = 24
+# per monitored sensor (FS_SENSORS order: barometer, compass, rangefinder)
+EV_FS_T_OK = 21  # 3: the last time its sample was fused (or the start), s
+EV_FS_T_BAD = 24  # 3: when it was declared failed (rejected throughout E_FS_DELAY)
+EV_FS_BAD = 27  # 3: 1 once failed
+EV_FS_RANGE = 30  # the rangefinder: 0 none fused yet, 1 fused, 2 lost (once fused,
+                  # none for E_FS_DELAY: recorded once)
+EV_FS_T_RANGE_LOST = 31  # when it was lost, s
+EV_SIZE = 32
+FS_CAUSE_POSITION = 1  # no GPS position fused
+FS_CAUSE_HEIGHT = 2  # the barometer failed, no rangefinder
+FS_CAUSES = {FS_CAUSE_POSITION: "position lost (no GPS position fused)",
+             FS_CAUSE_HEIGHT: "height lost (barometer failed, no rangefinder fusing)"}
+FS_SENSORS = ("baro", "mag", "rangefinder")
 
 # --- per-run summary (folded in after every physics step when Q_SUMMARY is set) ----------
 SM_STEPS = 0  # physics steps flown
@@ -324,12 +336,15 @@ def event_record(ev: np.ndarray) -> dict:
 
 
 def failsafe_record(ev: np.ndarray, E: np.ndarray) -> dict:
-    """The position-loss failsafe's record (times in s; None: did not happen)."""
-    lost = bool(ev[EV_FS_LOST])
+    """The failsafe's record (times in s; None: did not happen)."""
+    lost = int(ev[EV_FS_LOST])
     return {
+        "failsafe": FS_CAUSES.get(lost),
         "position_lost_time_s": float(ev[EV_FS_T_LOST]) if lost else None,
         "failsafe_land_time_s": float(ev[EV_FS_T_LOST] + E[E_FS_HOLD_S]) if lost else None,
         "last_gps_fused_s": float(ev[EV_FS_T_GPS]),
+        "failed_sensors": {n: float(ev[EV_FS_T_BAD + i]) for i, n in enumerate(FS_SENSORS)
+                           if ev[EV_FS_BAD + i] > 0.0},
         "range_lost_time_s": float(ev[EV_FS_T_RANGE_LOST]) if ev[EV_FS_RANGE] == 2.0
         else None,
         "pos_loss_delay_s": float(E[E_FS_DELAY]), "hold_s": float(E[E_FS_HOLD_S])}

@@ -296,7 +296,8 @@ def fault_detections(faults, columns: dict, failsafe: dict | None) -> list[dict]
       its bias shows in the others').
 
     A test ratio is seen at the log's rows (each holds the last value), until
-    DETECT_AFTER_END_S after the fault's end."""
+    DETECT_AFTER_END_S after the fault's end. ``sensor_failed_s``: when the failsafe
+    declared the sensor failed (rejected throughout its delay) and kept it out."""
     t = np.asarray(columns["time_s"], dtype=float)
     out = []
     for i, f in enumerate(faults, 1):
@@ -323,5 +324,7 @@ def fault_detections(faults, columns: dict, failsafe: dict | None) -> list[dict]
                     best = (float(t[hit[0]]), col)
             if best is not None:
                 d["detected_s"], d["detected_by"] = best[0], f"{best[1]} > 1 (rejected)"
+        if failsafe is not None and f.sensor in failsafe["failed_sensors"]:
+            d["sensor_failed_s"] = failsafe["failed_sensors"][f.sensor]
         out.append(d)
     return out

@@ -65,7 +65,9 @@ from copterlab.estimation.layout import (
     ES_SIZE,
     EST_EKF,
     EST_TRUTH,
+    MG_BARO,
     MG_GPS_POS,
+    MG_MAG,
     MG_RANGE,
     XE_SIZE,
 )
@@ -86,7 +88,9 @@ from copterlab.sensors.pack import (
     SS_GPS_WANDER,
     Y_BASE_SIZE,
     Y_GPS_FIX,
+    Y_BARO_NEW,
     Y_GPS_NEW,
+    Y_MAG_NEW,
     Y_RANGE_NEW,
     Y_RANGE_VALID,
 )
@@ -115,12 +119,16 @@ from copterlab.sim.loop.layout import (
     EV_ALT_LATCH,
     EV_FS_HOLD,
     EV_FS_LOST,
+    EV_FS_BAD,
     EV_FS_RANGE,
+    EV_FS_T_BAD,
     EV_FS_T_GPS,
     EV_FS_T_LOST,
-    EV_FS_T_RANGE,
+    EV_FS_T_OK,
     EV_FS_T_RANGE_LOST,
     EV_FS_YAW,
+    FS_CAUSE_HEIGHT,
+    FS_CAUSE_POSITION,
     EV_LANDED,
     EV_LATCHED,
     EV_LND_HELD,
@@ -268,8 +276,9 @@ def reference_stage(t: float, x: np.ndarray, u: np.ndarray, Pw: np.ndarray, Rp: 
 
 @kernel
 def failsafe_reference(t: float, E: np.ndarray, ev: np.ndarray, ref: np.ndarray) -> None:
-    """The position-loss failsafe's reference: the estimated point and heading held at
-    the loss, still, for ``E_FS_HOLD_S``; then the vertical landing from there."""
+    """The failsafe's reference: the estimated point and heading held at the trip,
+    still, for ``E_FS_HOLD_S``; then the vertical landing from there at ``E_V_FAST``
+    down to and through the ground (the contact stops it)."""
     for c in range(3):
         ref[REF_POS + c] = ev[EV_FS_HOLD + c]
         ref[REF_VEL + c] = 0.0
@@ -277,9 +286,9 @@ def failsafe_reference(t: float, E: np.ndarray, ev: np.ndarray, ref: np.ndarray)
     ref[REF_YAW] = ev[EV_FS_YAW]
     ref[REF_YAW_RATE] = 0.0
     tau = t - ev[EV_FS_T_LOST] - E[E_FS_HOLD_S]
-    if tau > 0.0:
-        landing_reference(tau, -ev[EV_FS_HOLD + 2], E[E_GROUND_ALT], E[E_V_FAST],
-                          E[E_H_SLOW], E[E_V_FINAL], ref)
+    if tau > 0.0:  # no slow final approach: the height it would start at is not known
+        landing_reference(tau, -ev[EV_FS_HOLD + 2], E[E_GROUND_ALT], E[E_V_FAST], 0.0,
+                          E[E_V_FAST], ref)
 
 
 # --- 2., 3. sensors and estimator ---------------------------------------------------------
@@ -385,40 +394,74 @@ def estimator_stage(t: float, x: np.ndarray, SP: np.ndarray, EP: np.ndarray,
 
 
 @kernel
+def failsafe_mask(SP: np.ndarray, ys: np.ndarray, ev: np.ndarray) -> None:
+    """Keep the samples of a sensor the failsafe has declared failed from the estimator
+    (its new-sample flag cleared; before the estimator stage, ``E_FS_ON``)."""
+    o_y = SS_BASE_SIZE + int(SP[SP_NR])
+    if ev[EV_FS_BAD] > 0.0:
+        ys[o_y + Y_BARO_NEW] = 0.0
+    if ev[EV_FS_BAD + 1] > 0.0:
+        ys[o_y + Y_MAG_NEW] = 0.0
+    if ev[EV_FS_BAD + 2] > 0.0:
+        ys[o_y + Y_RANGE_NEW] = 0.0
+
+
+@kernel
 def failsafe_stage(t: float, SP: np.ndarray, EP: np.ndarray, ys: np.ndarray,
                    est: np.ndarray, nx: int, E: np.ndarray, ev: np.ndarray,
                    ref: np.ndarray) -> None:
-    """The position-loss failsafe's monitor (``E_FS_ON``), after the estimator: the
-    last time a GPS position was fused (the EKF's fused flag; another estimator: a fix
-    arrived) and, with none for ``E_FS_DELAY`` before the mission's landing or a
-    battery latch, the loss (``EV_FS_LOST``): the estimated point and the reference
-    heading are held from then (:func:`failsafe_reference`). The rangefinder's loss
-    (fused once, then none for the same delay) is recorded too, once."""
+    """The failsafe's monitor (``E_FS_ON``; layout's E_FS_*), after the estimator: with
+    the EKF, a barometer, compass or rangefinder whose samples its gate rejected
+    throughout ``E_FS_DELAY`` is declared failed (:func:`failsafe_mask` keeps it out
+    from then on); the last time a GPS position was fused (the EKF's fused flag;
+    another estimator: a fix arrived). With none for ``E_FS_DELAY``, or the barometer
+    failed and no rangefinder fusing, before the mission's landing or a battery latch,
+    the failsafe trips (``EV_FS_LOST``, its cause): the estimated point and the
+    reference heading are held from then (:func:`failsafe_reference`). The
+    rangefinder's loss (fused once, then none for the same delay) is recorded, once."""
     if E[E_FS_ON] <= 0.0:
         return
     o_y, o_xdot, o_xc, o_eo = sensing_parts(SP, nx)
     ekf = int(EP[EP_KIND]) == EST_EKF
+    delay = E[E_FS_DELAY]
     if ekf:
         gps = est[o_eo + EO_FUSED + MG_GPS_POS] > 0.0
+        for i in range(3):
+            g = MG_BARO if i == 0 else (MG_MAG if i == 1 else MG_RANGE)
+            fused = est[o_eo + EO_FUSED + g]
+            if fused > 0.0:
+                ev[EV_FS_T_OK + i] = t
+            elif (fused < 0.0 and ev[EV_FS_BAD + i] == 0.0
+                  and t - ev[EV_FS_T_OK + i] > delay):
+                ev[EV_FS_BAD + i] = 1.0
+                ev[EV_FS_T_BAD + i] = t
     else:
         gps = ys[o_y + Y_GPS_NEW] > 0.0 and ys[o_y + Y_GPS_FIX] > 0.0
     if gps:
         ev[EV_FS_T_GPS] = t
+    rng_ok = False
     if EP[EP_HAS_RANGE] > 0.0:
         if ekf:
             rng = est[o_eo + EO_FUSED + MG_RANGE] > 0.0
         else:
             rng = ys[o_y + Y_RANGE_NEW] > 0.0 and ys[o_y + Y_RANGE_VALID] > 0.0
         if rng:
-            ev[EV_FS_T_RANGE] = t
             if ev[EV_FS_RANGE] == 0.0:
                 ev[EV_FS_RANGE] = 1.0
-        elif ev[EV_FS_RANGE] == 1.0 and t - ev[EV_FS_T_RANGE] > E[E_FS_DELAY]:
+        elif ev[EV_FS_RANGE] == 1.0 and t - ev[EV_FS_T_OK + 2] > delay:
             ev[EV_FS_RANGE] = 2.0
             ev[EV_FS_T_RANGE_LOST] = t
-    if (ev[EV_FS_LOST] == 0.0 and EP[EP_HAS_GPS] > 0.0 and ev[EV_LATCHED] == 0.0
-            and t < E[E_TOUCH_ARM_T] and t - ev[EV_FS_T_GPS] > E[E_FS_DELAY]):
-        ev[EV_FS_LOST] = 1.0
+        if not ekf and rng:
+            ev[EV_FS_T_OK + 2] = t
+        rng_ok = t - ev[EV_FS_T_OK + 2] <= delay and ev[EV_FS_BAD + 2] == 0.0
+    cause = 0.0
+    if EP[EP_HAS_GPS] > 0.0 and t - ev[EV_FS_T_GPS] > delay:
+        cause = FS_CAUSE_POSITION
+    elif ev[EV_FS_BAD] > 0.0 and not rng_ok:
+        cause = FS_CAUSE_HEIGHT
+    if (cause > 0.0 and ev[EV_FS_LOST] == 0.0 and ev[EV_LATCHED] == 0.0
+            and t < E[E_TOUCH_ARM_T]):
+        ev[EV_FS_LOST] = cause
         ev[EV_FS_T_LOST] = t
         for c in range(3):
             ev[EV_FS_HOLD + c] = est[o_xc + c]
@@ -791,6 +834,8 @@ def run_steps(A, k0: int, n_steps: int, log_every: int, SP=None, EP=None, XEL=No
                 for i in range(o_xdot - o_y):
                     YL[k - k0, i] = ys[o_y + i]
         if EP is not None:
+            if E[E_FS_ON] > 0.0:
+                failsafe_mask(SP, ys, ev)
             estimator_stage(t, x, SP, EP, ys, xe)
             failsafe_stage(t, SP, EP, ys, xe, nx, E, ev, ref)
             xc = xe[ES_SIZE : ES_SIZE + nx]

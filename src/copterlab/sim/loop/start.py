@@ -21,7 +21,7 @@ from copterlab.sim.loop import layout as lo
 from copterlab.sim.loop.closed_loop import battery_events, resting_altitude
 from copterlab.sim.loop.layout import E_RESERVE_SOC, E_STOP_AFTER_S, E_TOUCH_ARM_T, no_events
 
-__all__ = ["LandDetector", "ground_start_state", "mission_events"]
+__all__ = ["LandDetector", "failsafe_extension_s", "ground_start_state", "mission_events"]
 
 
 @dataclass(frozen=True)
@@ -87,17 +87,18 @@ def mission_events(airframe: Airframe, mission, compiled, *,
     return E, duration
 
 
-# the failsafe's landing: at most this far (m) from where the estimate puts the ground
-FAILSAFE_HEIGHT_MARGIN_M = 1.0
+# the failsafe's landing: from the highest point of the mission this far below the ground
+# (where the estimate may put it), at the land segment's descent speed
+FAILSAFE_HEIGHT_MARGIN_M = 2.0
 
 
 def _pack_failsafe(E: np.ndarray, airframe: Airframe, compiled, failsafe) -> float:
-    """Turn the position-loss failsafe on in ``E`` (a mission's
+    """Turn the failsafe on in ``E`` (a mission's
     :class:`copterlab.missions.mission.Failsafe`), landing at the mission's land
-    segment's speeds (the defaults of one without). Returns the time to add to the
-    flight: the hold and a landing from the highest reference point with the final
-    approach from FAILSAFE_HEIGHT_MARGIN_M above the ground (a height the estimate
-    can be that far wrong in; the run stops 1 s after touchdown anyway)."""
+    segment's descent speed (the default of one without) all the way to the ground.
+    Returns the most time it may add to the flight (flown only once it trips): the
+    delay, the hold and a landing from the mission's highest point to
+    FAILSAFE_HEIGHT_MARGIN_M below the ground."""
     from copterlab.missions.mission import Land
 
     land = compiled.land if compiled.land is not None else Land()
@@ -108,13 +109,21 @@ def _pack_failsafe(E: np.ndarray, airframe: Airframe, compiled, failsafe) -> flo
     E[lo.E_V_FAST] = land.descent_m_s
     E[lo.E_H_SLOW] = compiled.land_h_slow_m
     E[lo.E_V_FINAL] = land.final_approach_m_s
+    return failsafe_extension_s(compiled, failsafe)
+
+
+def failsafe_extension_s(compiled, failsafe) -> float:
+    """The most time the failsafe may add to a flight (:func:`_pack_failsafe`)."""
+    from copterlab.missions.mission import Land
+
+    land = compiled.land if compiled.land is not None else Land()
     top = max([compiled.start_altitude_m] + [
         a for seg in compiled.mission.segments
         for a in (getattr(seg, "altitude_m", None),
                   seg.point_m[2] if getattr(seg, "point_m", None) is not None else None)
         if a is not None])
-    return (failsafe.pos_loss_delay_s + failsafe.hold_s + top / land.descent_m_s
-            + (compiled.land_h_slow_m + FAILSAFE_HEIGHT_MARGIN_M) / land.final_approach_m_s)
+    return (failsafe.pos_loss_delay_s + failsafe.hold_s
+            + (top + FAILSAFE_HEIGHT_MARGIN_M) / land.descent_m_s + 2.0)
 
 
 def _mission_events(airframe: Airframe, mission, compiled) -> tuple[np.ndarray, float]:
