@@ -295,14 +295,18 @@ def fault_detections(faults, columns: dict, failsafe: dict | None) -> list[dict]
     * an IMU bias step: any test ratio above 1 (the IMU has no innovation of its own:
       its bias shows in the others').
 
-    A test ratio is seen at the log's rows (each holds the last value), until
-    DETECT_AFTER_END_S after the fault's end. ``sensor_failed_s``: when the failsafe
+    A test ratio is seen at the log's rows (each holds the last value: a row counts when
+    it holds a new one), until DETECT_AFTER_END_S after the fault's end or a later
+    fault's start, whichever comes first. ``sensor_failed_s``: when the failsafe
     declared the sensor failed (rejected throughout its delay) and kept it out."""
     t = np.asarray(columns["time_s"], dtype=float)
     out = []
     for i, f in enumerate(faults, 1):
         d = {"index": i, **f.to_dict(), "detected_s": None, "detected_by": None}
-        t_end = f.end_s + DETECT_AFTER_END_S
+        # up to DETECT_AFTER_END_S after its end, and never once a later fault has started
+        # (what is rejected then may be that one's)
+        later = [g.start_s for g in faults if g.start_s > f.start_s]
+        t_end = min([f.end_s + DETECT_AFTER_END_S] + later)
         if f.sensor in ("gps", "rangefinder") and failsafe is not None:
             key = "position_lost_time_s" if f.sensor == "gps" else "range_lost_time_s"
             tl = failsafe.get(key)
@@ -319,7 +323,11 @@ def fault_detections(faults, columns: dict, failsafe: dict | None) -> list[dict]
             for col in _DETECTED_BY[f.sensor]:
                 if col not in columns:
                     continue
-                hit = np.flatnonzero(win & (np.asarray(columns[col]) > 1.0))
+                v = np.asarray(columns[col], dtype=float)
+                # a row holds the last test ratio: count only a new one (a sample of a
+                # sensor kept out, or between samples, repeats the last)
+                fresh = np.r_[True, v[1:] != v[:-1]]
+                hit = np.flatnonzero(win & fresh & (v > 1.0))
                 if hit.size and (best is None or t[hit[0]] < best[0]):
                     best = (float(t[hit[0]]), col)
             if best is not None:
