@@ -456,3 +456,44 @@ def _drop_first(out):
                      out.time_s[1:], out.n_logged - 1, out.status, out.bundle,
                      None if out.estimate is None else out.estimate[1:], out.samples,
                      out.wind[1:])
+
+
+# what "landed safely" means for a flight with scripted faults (issue 32): touchdown at most
+# this fast, this tilted at the contact, and no guard stop
+SAFE_TOUCHDOWN_M_S = 0.5
+SAFE_TILT_DEG = 20.0
+
+
+def fault_outcome(flight: FlightResult) -> dict:
+    """How a flight with scripted faults ended: ``outcome`` "completed" (flown to the
+    mission's end with no guard stop and no failsafe), "landed safely" (the failsafe's
+    or the mission's landing: touchdown at most SAFE_TOUCHDOWN_M_S, tilt at the contact
+    at most SAFE_TILT_DEG, no guard stop) or "failed" (``why``); with the touchdown's
+    speed and tilt and each fault's detection time (None: not detected)."""
+    ev = flight.events
+    cols = flight.result.columns()
+    t = cols["time_s"]
+    out = {"outcome": "failed", "why": None, "sim_time_s": flight.sim_time_s,
+           "failsafe": ev.get("failsafe"), "touchdown_speed_m_s": ev["touchdown_speed_m_s"],
+           "touchdown_tilt_deg": None,
+           "detected_s": [f["detected_s"] for f in flight.info.get("faults", [])]}
+    if ev["touchdown"]:
+        i = int(np.argmin(np.abs(t - ev["touchdown_time_s"])))
+        ct = math.cos(cols["roll_rad"][i]) * math.cos(cols["pitch_rad"][i])
+        out["touchdown_tilt_deg"] = math.degrees(math.acos(max(-1.0, min(1.0, ct))))
+    guard = flight.info.get("guard")
+    if guard is not None:
+        out["why"] = f"{guard['guard']} at {guard['time_s']:.2f} s"
+    elif ev["touchdown"]:
+        if ev["touchdown_speed_m_s"] > SAFE_TOUCHDOWN_M_S:
+            out["why"] = f"touchdown at {ev['touchdown_speed_m_s']:.3f} m/s"
+        elif out["touchdown_tilt_deg"] > SAFE_TILT_DEG:
+            out["why"] = f"tilt {out['touchdown_tilt_deg']:.1f} deg at the contact"
+        else:
+            out["outcome"] = "landed safely"
+    elif ev.get("failsafe") is None and flight.sim_time_s >= flight.compiled.duration_s - 1e-6:
+        out["outcome"] = "completed"
+    else:
+        out["why"] = (f"no touchdown by {flight.sim_time_s:.1f} s after the failsafe"
+                      if ev.get("failsafe") else "the mission was not flown to its end")
+    return out
