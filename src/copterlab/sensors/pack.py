@@ -3,7 +3,9 @@
 Three flat float64 arrays, each laid out and named here only:
 
 * ``SP`` — parameters (:func:`pack_sensors`): ``SP_*`` globals, a ``T_*`` block for
-  the gyro and one for the accelerometer, then one block per sensor;
+  the gyro and one for the accelerometer, then one block per sensor, then the fault
+  table (``FT_*`` rows of ``FK_*`` kinds: the profile's GPS outages and a mission's
+  scripted faults);
 * ``ss`` — the models' state (:func:`new_sensor_state`): schedules, filter states,
   biases, the GPS fixes in flight; carried across the chunks of a long run;
 * ``y`` — the measurements (:func:`new_measurements`): ``Y_*`` slots, each sensor's

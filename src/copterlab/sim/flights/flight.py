@@ -38,8 +38,8 @@ from copterlab.sim.loop.core import (
     wind_columns,
 )
 from copterlab.sim.loop.layout import (
-    EV_FS_LOST,
     CRASH_SPEED_M_S,
+    EV_FS_LOST,
     FLIP_TILT_RAD,
     FLYAWAY_DISTANCE_M,
     OVERSPEED_FACTOR,
