@@ -297,3 +297,17 @@ def test_faults_draw_no_noise():
     a = _replay(pack_sensors(prof, dt=DT, seed=9), X, XD)
     b = _replay(pack_sensors(prof, dt=DT, seed=9, faults=late), X, XD)
     assert np.array_equal(a, b)
+
+
+def test_a_study_refuses_a_mission_with_faults(tmp_path):
+    f = tmp_path / "m.toml"
+    f.write_text(with_faults('[[faults]]\nsensor = "gps"\nkind = "outage"\nstart_s = 10\n'
+                             'duration_s = 5'), encoding="utf-8")
+    out = tmp_path / "study"
+    r = CliRunner().invoke(app, ["montecarlo", str(f), "--n", "2", "--sensors", "pixhawk",
+                                 "--out", str(out)])
+    assert r.exit_code == 2, (r.exit_code, r.stderr)
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"copterlab: {f}: faults: "), r.stderr
+    assert "does not fly scripted sensor faults" in lines[0]
+    assert not out.exists()

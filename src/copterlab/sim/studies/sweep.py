@@ -215,7 +215,13 @@ def check_study(study: Study) -> None:
         raise InputError(f"--n: must be >= 1, got {study.n}")
     check_study_size(study.n_samples, "--grid" if study.grid else "--n")
     af = load_airframe(study.airframe)
-    load_mission(study.mission)
+    m = load_mission(study.mission)
+    if m.faults:
+        from copterlab.errors import MissionError
+
+        raise MissionError("faults", "a study does not fly scripted sensor faults (the "
+                           "batch kernel packs the board without them): fly each run, as "
+                           "benchmarks/faults.py does", file=m.file)
     if study.wind is not None:
         parse_wind_spec(study.wind)
     for option, items in (("--vary", study.vary), ("--grid", study.grid)):
