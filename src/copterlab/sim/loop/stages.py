@@ -8,7 +8,9 @@ One physics step runs these stage kernels in this fixed order (docs/architecture
 2. **sensors** (every step) — measurements of the true state, with a sensor suite
    ``SP`` (None: ideal, the stage is pruned from the compiled loop);
 3. **estimator** (every step) — the state the controller sees, with an estimator
-   ``EP`` (None: the true state itself);
+   ``EP`` (None: the true state itself); with a mission's failsafe on (``E_FS_ON``),
+   :func:`failsafe_mask` before it and :func:`failsafe_stage` after it (a sensor
+   declared failed kept out; position or height lost: hold, then land);
 4. **controller** (at controller samples) — reference and estimate → a wrench, or
    actuator commands for a controller that allocates in its own law;
 5. **allocation** — the wrench → actuator commands (rotor throttles or speeds, servo
