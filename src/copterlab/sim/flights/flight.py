@@ -39,6 +39,7 @@ from copterlab.sim.loop.core import (
 )
 from copterlab.sim.loop.layout import (
     CRASH_SPEED_M_S,
+    EV_FS_LOST,
     FLIP_TILT_RAD,
     FLYAWAY_DISTANCE_M,
     OVERSPEED_FACTOR,
@@ -142,6 +143,9 @@ class MissionRun:
     start_altitude_m: float
     sensing: object = None  # copterlab.sim.loop.sensing.Sensing (None: the true state)
     sensor_seed: int = 0
+    # physics steps of the mission itself: with the failsafe on, n_total adds the most
+    # its hold and landing may take, flown only once it has tripped
+    n_mission: int | None = None
 
 
 def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=None,
@@ -198,14 +202,34 @@ def mission_run(airframe: Airframe, mission, *, controller: str = "pid", wind=No
     spec = mission.wind if wind is None else wind
     E, duration = mission_events(airframe, mission, compiled, land_detector=land_detector,
                                  hover_command=float(np.mean(u0[:airframe.n_rotors])))
+    check_mission_faults(mission, compiled, sensing)
     SP = EP = None
     if sensing is not None:
-        SP, EP = sensing.pack(airframe, dt=dt, seed=sensor_seed, duration_s=duration)
+        SP, EP = sensing.pack(airframe, dt=dt, seed=sensor_seed, duration_s=duration,
+                              faults=tuple(f.packed() for f in mission.faults))
     setup = loop_setup(x0=x0, u0=u0, P=pack_params(airframe), ctrl=ctrl, Rp=compiled.Rp,
                        E=E, W=pack_wind(spec), guards=limits, dt=dt, SP=SP, EP=EP)
+    n_mission = None
+    if mission.failsafe is not None:
+        from copterlab.sim.loop.start import failsafe_extension_s
+
+        n_mission = int(math.ceil((duration - failsafe_extension_s(compiled, mission.failsafe))
+                                  / dt))
     return MissionRun(airframe, design, mission, compiled, controller, ctrl, setup,
                       int(math.ceil(duration / dt)), duration, limits, spec, h0, sensing,
-                      int(sensor_seed))
+                      int(sensor_seed), n_mission)
+
+
+def check_mission_faults(mission, compiled, sensing) -> None:
+    """MissionError for a scripted fault (``[[faults]]``) the flight cannot fly: outside
+    the compiled mission's duration, or on a sensor the board lacks
+    (:func:`copterlab.missions.parse.check_faults`)."""
+    if not getattr(mission, "faults", ()):
+        return
+    from copterlab.missions.parse import check_faults
+
+    check_faults(mission, compiled.duration_s,
+                 None if sensing is None else sensing.profile.sensors)
 
 
 def mission_outcome(run: MissionRun, *, time_s: np.ndarray, states: np.ndarray,
@@ -327,9 +351,16 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
         status = "completed"
         tripped: dict | None = None
         k = 0
+        # with the failsafe on, fly the mission's own steps, and the rest only once it
+        # has tripped (its hold and landing)
+        limit = n_total if run.n_mission is None else run.n_mission
         try:
-            while k < n_total:
-                n = min(chunk, n_total - k)
+            while True:
+                if k >= limit and bundle.part("events")[EV_FS_LOST] > 0.0:
+                    limit = n_total
+                if k >= limit:
+                    break
+                n = min(chunk, limit - k)
                 out = closed_loop_run(setup, bundle, k, n, log_every,
                                       log_samples=log_sensors).valid()
                 logs.append(out if not logs else _drop_first(out))
@@ -370,6 +401,18 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
             XE = np.concatenate([o.estimate for o in logs]) if logs else None
             if XE is not None:
                 extra.update(estimate_columns(XE))
+        fault_info = failsafe = None
+        if mission.faults or mission.failsafe is not None:
+            from copterlab.sim.loop.layout import failsafe_record
+            from copterlab.sim.loop.sensing import fault_columns, fault_detections
+
+            if mission.failsafe is not None and sensing is not None:
+                failsafe = failsafe_record(bundle.part("events"), setup.E)
+                ev = {**ev, **{k: failsafe[k] for k in (
+                    "failsafe", "position_lost_time_s", "failsafe_land_time_s",
+                    "range_lost_time_s")}}
+            extra.update(fault_columns(mission.faults, t, failsafe))
+            fault_info = fault_detections(mission.faults, {"time_s": t, **extra}, failsafe)
         res = SimResult(time_s=t, states=Xa, inputs=Ua, state_names=airframe.state_names,
                         input_names=airframe.input_names,
                         servo_names=tuple(s.name for s in airframe.servos),
@@ -394,6 +437,9 @@ def fly_mission(airframe: Airframe, mission, *, controller: str = "pid", wind=No
                 "guard": tripped, "guard_limits": limits.to_dict()}
         if sensing is not None:
             info["sensing"] = {**sensing.describe(), "seed": int(sensor_seed)}
+        if fault_info is not None:
+            info["faults"] = fault_info
+            info["failsafe"] = failsafe
         tables = None
         if sensing is not None and log_sensors:
             from copterlab.sim.loop.sensing import sensor_sample_tables
@@ -410,3 +456,44 @@ def _drop_first(out):
                      out.time_s[1:], out.n_logged - 1, out.status, out.bundle,
                      None if out.estimate is None else out.estimate[1:], out.samples,
                      out.wind[1:])
+
+
+# what "landed safely" means for a flight with scripted faults (issue 32): touchdown at most
+# this fast, this tilted at the contact, and no guard stop
+SAFE_TOUCHDOWN_M_S = 0.5
+SAFE_TILT_DEG = 20.0
+
+
+def fault_outcome(flight: FlightResult) -> dict:
+    """How a flight with scripted faults ended: ``outcome`` "completed" (flown to the
+    mission's end with no guard stop and no failsafe), "landed safely" (the failsafe's
+    or the mission's landing: touchdown at most SAFE_TOUCHDOWN_M_S, tilt at the contact
+    at most SAFE_TILT_DEG, no guard stop) or "failed" (``why``); with the touchdown's
+    speed and tilt and each fault's detection time (None: not detected)."""
+    ev = flight.events
+    cols = flight.result.columns()
+    t = cols["time_s"]
+    out = {"outcome": "failed", "why": None, "sim_time_s": flight.sim_time_s,
+           "failsafe": ev.get("failsafe"), "touchdown_speed_m_s": ev["touchdown_speed_m_s"],
+           "touchdown_tilt_deg": None,
+           "detected_s": [f["detected_s"] for f in flight.info.get("faults", [])]}
+    if ev["touchdown"]:
+        i = int(np.argmin(np.abs(t - ev["touchdown_time_s"])))
+        ct = math.cos(cols["roll_rad"][i]) * math.cos(cols["pitch_rad"][i])
+        out["touchdown_tilt_deg"] = math.degrees(math.acos(max(-1.0, min(1.0, ct))))
+    guard = flight.info.get("guard")
+    if guard is not None:
+        out["why"] = f"{guard['guard']} at {guard['time_s']:.2f} s"
+    elif ev["touchdown"]:
+        if ev["touchdown_speed_m_s"] > SAFE_TOUCHDOWN_M_S:
+            out["why"] = f"touchdown at {ev['touchdown_speed_m_s']:.3f} m/s"
+        elif out["touchdown_tilt_deg"] > SAFE_TILT_DEG:
+            out["why"] = f"tilt {out['touchdown_tilt_deg']:.1f} deg at the contact"
+        else:
+            out["outcome"] = "landed safely"
+    elif ev.get("failsafe") is None and flight.sim_time_s >= flight.compiled.duration_s - 1e-6:
+        out["outcome"] = "completed"
+    else:
+        out["why"] = (f"no touchdown by {flight.sim_time_s:.1f} s after the failsafe"
+                      if ev.get("failsafe") else "the mission was not flown to its end")
+    return out
