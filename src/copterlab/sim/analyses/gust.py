@@ -73,7 +73,7 @@ from copterlab.airframe.model import IDX_POS, IDX_VEL, Airframe
 from copterlab.errors import InputError
 from copterlab.integrate import DEFAULT_DT
 
-AXES = ("north", "east", "down")
+GUST_AXES = ("north", "east", "down")
 COMPONENT = {"north": "u", "east": "v", "down": "w"}  # the Dryden filter of each NED axis
 P95 = 0.95
 Z95 = 1.6448536269514722  # one-sided 95 % point of the unit normal
@@ -308,7 +308,7 @@ def gust_loop(airframe: Airframe, *, controller: str = "pid", gains=None,
     w = np.geomspace(1e-4, math.pi / ts, n_grid)
     H_pos, H_vel, acc = {}, {}, {}
     hw = 1e-4  # m/s: the loop is linear to ~1e-9 here (central differences)
-    for k, axis in enumerate(AXES):
+    for k, axis in enumerate(GUST_AXES):
         e = np.zeros(3)
         e[k] = hw
         Gw = (period(z0, e) - period(z0, -e)) / (2.0 * hw)
@@ -499,7 +499,7 @@ def headroom(airframe: Airframe, gains, *, dt: float = DEFAULT_DT) -> dict[str, 
     tau = motor_time_constant(airframe)
     out: dict[str, dict] = {}
     done: dict[str, dict] = {}
-    for axis in AXES:
+    for axis in GUST_AXES:
         name = HEADROOM_LOOPS[axis]
         if name in done:
             out[axis] = done[name]
@@ -574,7 +574,7 @@ def gust_rejection(airframe: Airframe, mission, *, controller: str = "pid",
     tw = compute_budget(airframe).thrust_to_weight
     tilt_max = math.degrees(g.tilt_max_rad)
     axes = {}
-    for axis in AXES:
+    for axis in GUST_AXES:
         a = loop.gust_accel_per_s[axis]
         wb = loop.bandwidth(axis)
         r = room[axis]
