@@ -265,3 +265,29 @@ def test_the_complementary_filter_flies_every_seed_mission_a_gps_board_flies(
     for axis in ("roll_rad", "pitch_rad"):
         e = c["est_" + axis][k] - c[axis][k]
         assert math.degrees(float(np.sqrt(np.mean(e ** 2)))) < 1.5
+
+
+def test_a_rangefinder_shorter_than_the_mission_is_one_line_and_exit_2(tmp_path):
+    """A board whose rangefinder's maximum is below the mission's highest altitude (issue
+    32's bad input): one line naming the profile's file and key, exit 2, before any
+    flight and with nothing written; the same board with the range reaching flies."""
+    from copterlab.missions import load_mission
+    from copterlab.sim.flights.preflight import flight_refusal
+    from copterlab.sim.loop.sensing import resolve_sensing
+
+    top = load_mission("path").highest_altitude_m
+    assert top > 0.5
+    short = tmp_path / "short-lidar.toml"
+    short.write_text('name = "short-lidar"\nextends = "pixhawk-lidar"\n'
+                     '[rangefinder]\nmax_m = 0.5\n')
+    r = _cli("fly", "path", "--sensors", str(short), "--out", str(tmp_path / "out"),
+             cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "short-lidar.toml" in lines[0] and "rangefinder.max_m" in lines[0]
+    assert f"{top:g} m" in lines[0]
+    assert not (tmp_path / "out").exists()
+    tricopter = load_airframe("tricopter")
+    assert flight_refusal(load_mission("path"), tricopter, resolve_sensing("pixhawk-lidar")) \
+        is None

@@ -229,6 +229,20 @@ class Mission:
     failsafe: Failsafe | None = None  # None: off (the file has no faults nor [failsafe])
 
     @property
+    def highest_altitude_m(self) -> float:
+        """The highest altitude a segment names (a takeoff's, a goto point's, a circle's;
+        0 when none does): where the mission's sensors must still reach the ground."""
+        alts = [0.0]
+        for s in self.segments:
+            if isinstance(s, Takeoff):
+                alts.append(s.altitude_m)
+            elif isinstance(s, Goto) and s.point_m is not None:
+                alts.append(s.point_m[2])
+            elif isinstance(s, Circle) and s.altitude_m is not None:
+                alts.append(s.altitude_m)
+        return max(alts)
+
+    @property
     def land(self) -> Land | None:
         """The final segment when it is a landing, else None."""
         last = self.segments[-1] if self.segments else None

@@ -14,6 +14,18 @@ from __future__ import annotations
 from copterlab.errors import InputError
 
 
+def _rangefinder_short(mission, sensing) -> str | None:
+    """The one line for a board whose rangefinder cannot see the ground from the mission's
+    highest altitude (its maximum below it), naming the profile's file and key."""
+    rf = sensing.profile.rangefinder if sensing is not None else None
+    if rf is None or not rf.max_m < mission.highest_altitude_m:
+        return None
+    where = sensing.profile.file or sensing.name
+    return (f"{where}: rangefinder.max_m {rf.max_m:g} m is below mission {mission.name!r}'s "
+            f"highest altitude {mission.highest_altitude_m:g} m (the range would lose the "
+            "ground: raise max_m, fly lower, or use a board without the rangefinder)")
+
+
 def flight_refusal(mission, airframe, sensing, *, argument: str = "--sensors") -> str | None:
     """Why ``mission`` (a :class:`~copterlab.missions.Mission`) cannot be flown on
     ``airframe`` with the board ``sensing`` (:func:`copterlab.sim.loop.sensing.resolve_sensing`;
@@ -25,6 +37,9 @@ def flight_refusal(mission, airframe, sensing, *, argument: str = "--sensors") -
         check_mission_sensors(sensing, mission.name, argument=argument)
     except InputError as exc:
         return str(exc)
+    short = _rangefinder_short(mission, sensing)
+    if short is not None:
+        return short
     if mission.until_battery and not airframe.has_propulsion:
         return (f"{mission.name}: flying until the battery reserve needs an airframe with "
                 f"propulsion data ({airframe.name} has none: no battery to run down)")
