@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -62,14 +63,6 @@ def test_altitude_step(preset, controller):
     assert r.metrics["overshoot_pct"] < 10.0
 
 
-_RAMP = pytest.mark.xfail(strict=True, reason=(
-    "the tricopter's PID: held at 10° the rotor drag and flapped-back thrust make a "
-    "moment that grows with the speed, fastest in the first second (the attitude error "
-    "of the P attitude loop grows 1.4°/s there); the attitude integrator at a third of "
-    "the 5.8 rad/s attitude crossover takes it out by 1.3–4 s, not within the 0.68 s "
-    "(docs/control.md)"))
-
-
 def holding_error(r) -> float:
     """Largest |target − attitude| from the settling time to 3 s after it (rad)."""
     ts = r.metrics["settling_time_s"]
@@ -81,13 +74,11 @@ def holding_error(r) -> float:
 @pytest.mark.parametrize("aero", ["on", "off"])
 @pytest.mark.parametrize("controller", CONTROLLERS)
 @pytest.mark.parametrize("axis", ["roll", "pitch"])
-def test_attitude_step(preset, controller, axis, aero, request):
+def test_attitude_step(preset, controller, axis, aero):
     """10°: settles within max(0.5 s, 8 motor time constants), overshoot < 15 %, holding
     error ≤ 0.2° from the settling time to 3 s after. With aero on the attitude
     integrators (the cascade's in attitude mode, the LQR's roll and pitch integrals) hold
     it against the speed-dependent moment."""
-    if aero == "on" and controller == "pid" and preset.name == "tricopter":
-        request.applymarker(_RAMP)
     limit = max(0.5, 8.0 * motor_time_constant(preset))
     af = preset if aero == "on" else rigid(preset)
     r = step_response(af, axis, controller=controller, linear=False)
@@ -413,3 +404,42 @@ def test_lqr_closed_loop_is_stable(name):
     ts = 1.0 / ctrl.rate_hz
     assert math.isclose(math.log(rho) / ts, eig[:, 0].max(), rel_tol=0.05)
 
+
+
+# ---------------------------------------------------------------------------
+# the shipped tricopter gains are the loop-shaping tuner's
+def test_shipped_tricopter_gains_are_the_tuners_output(tmp_path):
+    """gains/tricopter.toml is what the `copterlab tune` chain in its header writes (run
+    again here, each step from the last one's file), to 1e-9; tricopter-as-published
+    flies the same file (gains/aliases.toml), not a copy."""
+    import shlex
+    from importlib import resources
+
+    from copterlab.control.config import gains_preset
+    from copterlab.tasks.design import tune
+
+    pkg = resources.files("copterlab.control") / "gains"
+    header = [ln[2:] for ln in (pkg / "tricopter.toml").read_text().splitlines()
+              if ln.startswith("# copterlab tune ")]
+    assert len(header) == 6
+    last = None
+    for cmd in header:
+        a = shlex.split(cmd)[2:]
+        opt = dict(zip(a[1::2], a[2::2], strict=True))
+        start = opt["--gains"]
+        gains = (pkg / "default.toml" if start.endswith("control/gains/default.toml")
+                 else tmp_path / start)
+        assert last is None or gains == last  # each step starts from the last one's file
+        last = tmp_path / Path(opt["--out"]).name
+        tune(axis=a[0], airframe=opt["--airframe"], method=opt["--method"],
+             crossover=float(opt["--crossover"]), phase_margin=float(opt["--phase-margin"]),
+             gains=Path(str(gains)), out=last)
+    got, shipped = load_gains("tricopter", last), load_gains("tricopter")
+    flat = lambda g: np.array(  # noqa: E731
+        [*g.pos_kp, *g.att_kp, *g.att_ki,
+         *(v for p in (*g.vel, *g.rate) for v in (p.kp, p.ki, p.kd, p.derivative_filter_s))])
+    assert np.allclose(flat(got), flat(shipped), rtol=1e-9, atol=0.0)
+    assert got.source == shipped.source
+    assert gains_preset("tricopter-as-published") == "tricopter"
+    assert load_gains("tricopter-as-published") == shipped
+    assert gains_preset("quad-x-f450") == "quad-x-f450"

@@ -3,12 +3,9 @@ rotor aerodynamics on (the presets' canonical model) and the shipped gains / the
 Bryson design. The two-preset checks of test_control_design.py are the quick tier; this
 sweep is the slow tier (60 nonlinear steps).
 
-Known failures, strict xfail (docs/control.md, "Step responses on the six presets"):
-the tricopter's (and tricopter-as-published's, the same vehicle) PID roll and pitch
-steps, whose speed-dependent moment grows faster than the 5.8 rad/s attitude loop's
-integrator can take it out (the P attitude loop's error grows 1.4°/s in the first
-0.8 s); tricopter-yang2014's LQR roll step (settles in 0.62 s against 0.5 s, 5.8 %
-overshoot; not investigated further)."""
+The tricopter's (and tricopter-as-published's, the same vehicle: gains/aliases.toml)
+PID steps fly the loop-shaping tuner's gains/tricopter.toml; on default.toml its roll
+and pitch steps settled in 4.2 s and 2.7 s against 0.62 s (docs/control.md)."""
 
 from __future__ import annotations
 
@@ -26,8 +23,6 @@ pytestmark = pytest.mark.slow
 PRESETS = ("tricopter", "quad-x-f450", "quad-plus-f450", "tricopter-mtu",
            "tricopter-yang2014", "tricopter-as-published")
 KNOWN = {
-    ("tricopter", "pid", "roll"), ("tricopter", "pid", "pitch"),
-    ("tricopter-as-published", "pid", "roll"), ("tricopter-as-published", "pid", "pitch"),
     ("tricopter-yang2014", "lqr", "roll"),
 }
 _XFAIL = pytest.mark.xfail(strict=True, reason="known failure: see the module docstring")

@@ -226,6 +226,9 @@ def tune_cmd(
         help="loopshape: the inner loop's crossover (rad/s).")] = None,
     phase_margin: Annotated[float | None, typer.Option(
         help="loopshape: the phase margin each loop must have (degrees).")] = None,
+    gains: Annotated[Path | None, typer.Option(
+        help="loopshape: the gains file the design starts from (default: the "
+             "airframe's).")] = None,
     out: Annotated[Path | None, typer.Option(
         help="loopshape: write the designed gains file here.")] = None,
     force: ForceOpt = False,
@@ -237,7 +240,7 @@ def tune_cmd(
         from copterlab.tasks.design import tune
 
         r = tune(axis=axis, airframe=airframe, method=method, crossover=crossover,
-                 phase_margin=phase_margin, out=out, force=force)
+                 phase_margin=phase_margin, gains=gains, out=out, force=force)
         if as_json:
             emit_json(r)
             return

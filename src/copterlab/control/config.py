@@ -188,9 +188,18 @@ def gains_from_dict(d: dict, *, file: str = "<gains>") -> CascadeGains:
     )
 
 
+def gains_preset(name: str) -> str:
+    """The shipped gains file's stem for the preset ``name``: ``gains/aliases.toml`` maps a
+    preset that flies another preset's gains (the same vehicle) to that preset's file;
+    any other name is its own."""
+    text = (resources.files("copterlab.control") / "gains" / "aliases.toml").read_text()
+    alias = tomllib.loads(text).get(name, name)
+    return alias if isinstance(alias, str) else name
+
+
 def load_gains(airframe: Airframe | str, path: str | Path | None = None) -> CascadeGains:
-    """Gains from ``path``, else the shipped file for the airframe's preset name, else
-    ``default.toml``."""
+    """Gains from ``path``, else the shipped file for the airframe's preset name (or the
+    preset ``gains/aliases.toml`` maps it to), else ``default.toml``."""
     if path is not None:
         p = Path(path)
         if not p.is_file():  # (a folder, a FIFO or a device is not read either)
@@ -205,7 +214,7 @@ def load_gains(airframe: Airframe | str, path: str | Path | None = None) -> Casc
     else:
         name = airframe if isinstance(airframe, str) else airframe.name
         pkg = resources.files("copterlab.control") / "gains"
-        f = pkg / f"{name}.toml"
+        f = pkg / f"{gains_preset(name)}.toml"
         if not f.is_file():
             f = pkg / "default.toml"
         text, file = f.read_text(), f"gains/{f.name}"

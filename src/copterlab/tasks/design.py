@@ -164,10 +164,12 @@ def step(*, axis: str, airframe: str = "tricopter", controller: str = "pid",
 
 def tune(*, axis: str, airframe: str = "tricopter", method: str = "zn",
          crossover: float | None = None, phase_margin: float | None = None,
-         out: Path | None = None, force: bool = False) -> dict:
+         gains: Path | None = None, out: Path | None = None, force: bool = False) -> dict:
     """Tuning of ``axis``, inside out: ``zn`` (Ziegler–Nichols on the nonlinear loop) or
     ``loopshape`` (:func:`copterlab.sim.analyses.loopshape.tune_loopshape`: ``crossover`` rad/s and
-    ``phase_margin`` degrees; ``out`` a gains file written with the designed gains)."""
+    ``phase_margin`` degrees; ``gains`` the gains file the design starts from, the other
+    loops closed with its gains (default: the airframe's); ``out`` a gains file written
+    with the designed gains)."""
     from copterlab.airframe import load_airframe
     from copterlab.errors import InputError
     from copterlab.sim.analyses.analysis import check_axis
@@ -177,7 +179,7 @@ def tune(*, axis: str, airframe: str = "tricopter", method: str = "zn",
     check_axis(axis)
     if method == "zn":
         for name, v in (("--crossover", crossover), ("--phase-margin", phase_margin),
-                        ("--out", out)):
+                        ("--gains", gains), ("--out", out)):
             if v is not None:
                 raise InputError(f"{name}: only with --method loopshape")
         from copterlab.sim.analyses.tuning import tune_zn
@@ -187,19 +189,35 @@ def tune(*, axis: str, airframe: str = "tricopter", method: str = "zn",
     from copterlab.sim.analyses.loopshape import check_request, tune_loopshape
 
     a = load_airframe(airframe)
-    check_request(a, axis, crossover, phase_margin, load_gains(a).rate_hz)
+    g0 = load_gains(a, gains)
+    check_request(a, axis, crossover, phase_margin, g0.rate_hz)
     if out is not None:  # checked before the design: exists (needs --force), writable
         from copterlab.io import check_writable_parent, prepare_out
 
         out = Path(out)
         prepare_out(out, force)
         check_writable_parent(out, kind="file")
-    r = tune_loopshape(a, axis, crossover_rad_s=crossover, phase_margin_deg=phase_margin)
+    r = tune_loopshape(a, axis, crossover_rad_s=crossover, phase_margin_deg=phase_margin,
+                       gains=g0)
     g = r.pop("gains")
+    prior: tuple[str, ...] = ()
+    if gains is not None and g0.source.startswith("copterlab tune"):
+        # a chain of designs, one axis each: the file keeps every step's command (in
+        # ``source`` and in the header) so that the chain can be run again
+        from dataclasses import replace
+
+        g = replace(g, source=f"{g0.source}; {g.source}")
+        lines = Path(gains).read_text().splitlines()
+        for ln in lines:
+            if not ln.startswith("#"):
+                break
+            prior += (ln[2:] if ln.startswith("# ") else ln[1:],)
     if out is not None:
-        header = (f"copterlab tune {axis} --airframe {airframe} --method loopshape "
-                  f"--crossover {crossover:g} --phase-margin {phase_margin:g} --out {out.name}",
-                  *(f"{lp['loop']}: {lp['requirement']}" for lp in r["loops"]))
+        start = "" if gains is None else f" --gains {gains}"
+        header = (*prior, f"copterlab tune {axis} --airframe {airframe} --method loopshape "
+                  f"--crossover {crossover:g} --phase-margin {phase_margin:g}{start} "
+                  f"--out {out}",
+                  *(f"  {lp['loop']}: {lp['requirement']}" for lp in r["loops"]))
         from copterlab.io import write_text
 
         write_text(out, gains_to_toml(g, header=header) + "\n")
