@@ -22,9 +22,7 @@ pytestmark = pytest.mark.slow
 
 PRESETS = ("tricopter", "quad-x-f450", "quad-plus-f450", "tricopter-mtu",
            "tricopter-yang2014", "tricopter-as-published")
-KNOWN = {
-    ("tricopter-yang2014", "lqr", "roll"),
-}
+KNOWN: set[tuple[str, str, str]] = set()
 _XFAIL = pytest.mark.xfail(strict=True, reason="known failure: see the module docstring")
 
 

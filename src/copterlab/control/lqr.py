@@ -266,9 +266,26 @@ class LQRWeights:
     # ... which integrate max(0, 1 − (e/e_I)²) of the error (PX4's rate-integrator
     # factor): e_I 20 % of the 10° step requirement, so a step's own error is not wound up
     integral_attitude_fade_rad: float = math.radians(2.0)
+    # attitude mode's body rates: None is the attitude step's settling requirement
+    # (attitude_rate_from_requirement); a number overrides it
+    attitude_rate_rad_s: float | None = None
     input_fraction: float = 0.2
     q_diag: tuple[float, ...] | None = None
     r_diag: tuple[float, ...] | None = None
+
+
+def attitude_rate_from_requirement(airframe, attitude_rad: float) -> float:
+    """Bryson's largest acceptable body rate in attitude mode (rad/s), from the 10° step's
+    settling requirement t_s = max(0.5 s, 8 motor time constants at hover): the rate that
+    takes the largest acceptable attitude error out in a quarter of t_s (the 2 % band is
+    four time constants of a first-order approach), ``attitude_rad / (t_s / 4)``. With
+    the position mode's 1 rad/s the heavy tricopter-yang2014 (0.92 kg·m² of roll inertia)
+    rings: 5.8 % overshoot, back under the band at 0.6 s (docs/control.md)."""
+    from copterlab.budget import motor_time_constant
+
+    tau = motor_time_constant(airframe)
+    t_s = max(0.5, 8.0 * tau) if tau is not None else 0.5
+    return attitude_rad / (t_s / 4.0)
 
 
 def _check_weights(Q: np.ndarray, R: np.ndarray) -> None:
@@ -323,8 +340,12 @@ def design_lqr(airframe, *, dt_ctrl: float, weights: LQRWeights | None = None,
     else:
         first = ([w.integral_attitude_rad_s] * 2 if attitude
                  else [w.integral_position_m_s] * 2)
+        rate = w.rate_rad_s
+        if attitude:
+            rate = (attitude_rate_from_requirement(airframe, w.attitude_rad)
+                    if w.attitude_rate_rad_s is None else w.attitude_rate_rad_s)
         dev = ([w.position_m] * 3 + [w.velocity_m_s] * 3 + [w.attitude_rad] * 3
-               + [w.rate_rad_s] * 3 + [w.rotor_rad_s] * nr + [w.servo_rad] * ns)
+               + [rate] * 3 + [w.rotor_rad_s] * nr + [w.servo_rad] * ns)
         dev = [dev[i] for i in keep] + first + [w.integral_altitude_m_s,
                                                 w.integral_yaw_rad_s]
         Q = np.diag(1.0 / np.square(dev))
