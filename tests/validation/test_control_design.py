@@ -125,20 +125,14 @@ def _prediction_error(r) -> float:
     return float(np.max(np.abs(r.response - lin)) / abs(r.size))
 
 
-_SETTLE = pytest.mark.xfail(strict=True, reason=(
-    "the LQR altitude steps: 2.2 % (tricopter), 3.3 % (quad). The battery drift is gone "
-    "(bus-voltage compensation, test_lqr_bus_voltage_compensation); what is left is the "
-    "unstepped hover's own 0.2–0.3 mm settle in the first second, which the linear model "
-    "(about the trim) does not have; not found yet"))
-
-
 @pytest.mark.parametrize("name,controller,axis", [
-    pytest.param(n, c, a, marks=_SETTLE if (c, a) == ("lqr", "altitude") else ())
-    for n in PRESETS for c in CONTROLLERS for a in SMALL])
+    (n, c, a) for n in PRESETS for c in CONTROLLERS for a in SMALL])
 def test_linear_prediction_of_small_steps(name, controller, axis):
     """1 cm of altitude or north, 0.5° of roll: the nonlinear response and the step
     response of the discrete closed-loop linearization agree within 2 % of the step at
-    every sample. Measured ≤ 0.2 %, except the LQR altitude steps (strict xfail)."""
+    every sample. The LQR is designed about the trim the step starts from (hover at 1 m,
+    in ground effect); about the free-air trim its altitude steps were off by 2.2 %
+    (tricopter) and 3.3 % (quad), the unstepped hover's own 0.2–0.3 mm climb."""
     af = load_airframe(name)
     r = step_response(af, axis, controller=controller, size=SMALL[axis], linear=True)
     assert r.status == "ok"
@@ -149,11 +143,11 @@ def test_linear_prediction_of_small_steps(name, controller, axis):
 
 def test_lqr_bus_voltage_compensation(preset):
     """The LQR scales its throttles by V_trim / V_bus (PX4's MC_BAT_SCALE_EN): as the
-    LiPo drains in an unstepped 6 s hover the altitude moves less than 0.02 mm from 2 s
-    to the end (measured 0.008 mm tricopter, 0.012 mm quad); with the compensation off
-    (LQ_V_TRIM = 0) the same run sinks more than 0.1 mm (0.68 mm, 0.22 mm): the drift the
-    linear prediction used to miss. (The first second's 0.2–0.3 mm settle is the trim's
-    own, no drift.)"""
+    LiPo drains in an unstepped 6 s hover the altitude moves less than 0.02 mm over the
+    whole run (measured 0.0002 mm tricopter, 0.00006 mm quad: the LQR is designed about
+    the 1 m trim the run starts from; about the free-air trim the first second climbed
+    0.2–0.3 mm); with the compensation off (LQ_V_TRIM = 0) the same run sinks more than
+    0.1 mm (1.16 mm, 0.29 mm): the drift the linear prediction used to miss."""
     trim0 = hover_trim(preset, altitude_m=1.0)
     ref0, mode0, _, _ = step_reference("altitude", 1e-12, trim0)
     drift = {}
@@ -163,7 +157,7 @@ def test_lqr_bus_voltage_compensation(preset):
             ctrl.params[LQ_V_TRIM] = 0.0
         res = simulate_closed_loop(preset, hold_reference(ref0), 6.0, controller=ctrl,
                                    x0=trim0.state(altitude_m=1.0), u0=trim0.inputs)
-        h = res.altitude_m[res.time_s >= 2.0]
+        h = res.altitude_m
         drift[comp] = float(np.max(np.abs(h - h[0])))
     assert drift[True] < 2e-5 and drift[False] > 1e-4
     trim = hover_trim(preset)

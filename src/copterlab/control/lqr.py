@@ -311,9 +311,15 @@ def design_lqr(airframe, *, dt_ctrl: float, weights: LQRWeights | None = None,
     import control
 
     from copterlab.linearize import linearize
+    from copterlab.trim import hover_trim
 
     w = LQRWeights() if weights is None else weights
-    lm = linearize(airframe, outputs=("z",), inputs="actuators")
+    # about the trim the loop flies from: hover at 1 m, in the rotors' ground effect, as
+    # the analyses start and as V_trim below is taken. The free-air trim (linearize's
+    # default) asks 0.03–0.05 % more throttle there, which the altitude integrator then
+    # took out: the unstepped hover's 0.2–0.3 mm climb in its first second
+    trim = hover_trim(airframe, altitude_m=1.0)
+    lm = linearize(airframe, outputs=("z",), inputs="actuators", trim=trim)
     A, B = lm.A, lm.B
     n, m = B.shape
     nr, ns = airframe.n_rotors, airframe.n_servos
@@ -376,9 +382,7 @@ def design_lqr(airframe, *, dt_ctrl: float, weights: LQRWeights | None = None,
     C[LQ_NR], C[LQ_NS], C[LQ_NZ], C[LQ_DT] = nr, ns, nz, dt_ctrl
     C[LQ_THROTTLE] = 1.0 if airframe.has_propulsion else 0.0
     if airframe.has_propulsion:
-        from copterlab.trim import hover_trim
-
-        C[LQ_V_TRIM] = hover_trim(airframe, altitude_m=1.0).battery_voltage_v
+        C[LQ_V_TRIM] = trim.battery_voltage_v
         from copterlab.propulsion import torque_constant
 
         prop = airframe.propulsion
