@@ -35,10 +35,10 @@ def _fly(C, S, t_true, duration_s, *, noise=0.0, rng=None, p_d=-1.0, v_d=0.0,
     """A point mass held by thrust T_v = the estimate (or ``t_v_of(estimate)``), with the
     true hover thrust ``t_true``: a_d = g(1 − T_v/t_true) + noise. Returns the estimates."""
     if S[HS_INIT] == 0.0:
-        update(C, 0, S, 0, v_d, 0.0, DT)  # first seen on the ground at p_d = 0
+        update(C, 0, S, 0, v_d, 0.0, DT, False)  # first seen on the ground at p_d = 0
     out = []
     for _ in range(int(round(duration_s / DT))):
-        th = update(C, 0, S, 0, v_d, p_d, DT)
+        th = update(C, 0, S, 0, v_d, p_d, DT, False)
         out.append(th)
         t_v = th if t_v_of is None else t_v_of(th)
         set_thrust(S, 0, t_v)
@@ -77,16 +77,29 @@ def test_holds_on_the_ground_and_gates():
     # on the ground: thrust below the weight, no acceleration (contact), at the first
     # altitude seen
     for _ in range(1000):
-        assert update(C, 0, S, 0, 0.0, 0.0, DT) == W0
+        assert update(C, 0, S, 0, 0.0, 0.0, DT, False) == W0
         set_thrust(S, 0, 0.8 * W0)
     assert S[HS_INIT] == 1.0 and S[HS_T] == W0
     # in the air a 30 m/s² kick (a gust, a bump) is outside the 3σ gate: no update
     S2 = np.zeros(HS_SIZE)
-    update(C, 0, S2, 0, 0.0, 0.0, DT)
+    update(C, 0, S2, 0, 0.0, 0.0, DT, False)
     set_thrust(S2, 0, W0)
     p_before = S2[HS_P]
-    th = update(C, 0, S2, 0, 30.0 * DT, -1.0, DT)
+    th = update(C, 0, S2, 0, 30.0 * DT, -1.0, DT, False)
     assert th == W0 and S2[HS_T] == W0 and S2[HS_P] > p_before
+
+
+def test_a_saturated_sample_is_not_used():
+    """The previous sample's thrust clipped at the rotors' limits: the thrust that acted
+    was not the stored one (a thrust-limited climb: the vehicle accelerates less than
+    the command says, which reads as a heavier vehicle), so the estimate holds."""
+    C = pack_hte(HoverThrustConfig(enabled=True), W0, DT, G0)
+    S = np.zeros(HS_SIZE)
+    update(C, 0, S, 0, 0.0, 0.0, DT, False)
+    set_thrust(S, 0, 1.5 * W0)  # commanded; what acts is the limit, W0: no acceleration
+    assert update(C, 0, S, 0, 0.0, -1.0, DT, True) == W0 and S[HS_T] == W0
+    set_thrust(S, 0, 1.5 * W0)
+    assert update(C, 0, S, 0, 0.0, -1.0, DT, False) > W0  # the same sample, used
 
 
 def test_off_is_the_nominal_weight():

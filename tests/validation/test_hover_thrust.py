@@ -1,6 +1,8 @@
 """Hover-thrust estimation in flight (control/hte.py, docs/control.md "Hover-thrust
 estimation"): the `hover` mission on `tricopter` (aero on, ideal sensors) with the mass
-±10 % off the nominal the controller is designed on, PID and LQR. The estimate reaches the
+±10 % off the nominal the controller is designed on, PID and LQR, and the PID on
+quad-x-f450 (default.toml's weak vertical integrator, which the tricopter's loop-shaped
+gains no longer have). The estimate reaches the
 true hover thrust within 1 % by 10 s after the takeoff starts (five of its 2 s time
 constants) and holds it within 0.5 %; with it, the hover altitude error (max and rms)
 falls against the estimator off. Full missions: slow tier."""
@@ -26,10 +28,10 @@ from copterlab.units import G0
 pytestmark = pytest.mark.slow
 
 
-def _hover(controller: str, mass_scale: float, estimator: bool):
-    """Fly `hover` on tricopter with the mass scaled, the controller designed on the
+def _hover(controller: str, mass_scale: float, estimator: bool, airframe: str = "tricopter"):
+    """Fly `hover` on ``airframe`` with the mass scaled, the controller designed on the
     nominal airframe; returns ({requirement: value}, [(t, estimate)])."""
-    nominal = load_airframe("tricopter")
+    nominal = load_airframe(airframe)
     g0 = load_gains(nominal)
     gains = replace(g0, hover_thrust=replace(g0.hover_thrust, enabled=estimator))
     flown, _ = apply_parameters(nominal, g0, {"mass_kg": nominal.mass_kg * mass_scale})
@@ -54,16 +56,27 @@ def _hover(controller: str, mass_scale: float, estimator: bool):
     return {r.name: r.value for r in reqs}, est, flown.mass_kg * G0
 
 
-@pytest.mark.parametrize("controller", ["pid", "lqr"])
+@pytest.mark.parametrize("airframe,controller", [
+    ("tricopter", "pid"), ("tricopter", "lqr"), ("quad-x-f450", "pid")])
 @pytest.mark.parametrize("mass_scale", [0.9, 1.1])
-def test_hover_thrust_estimate_converges_and_altitude_error_falls(controller, mass_scale):
-    on, est, weight = _hover(controller, mass_scale, True)
-    off, _, _ = _hover(controller, mass_scale, False)
+def test_hover_thrust_estimate_converges_and_altitude_error_falls(airframe, controller,
+                                                                   mass_scale):
+    on, est, weight = _hover(controller, mass_scale, True, airframe)
+    off, _, _ = _hover(controller, mass_scale, False, airframe)
     t = np.array([e[0] for e in est])
     th = np.array([e[1] for e in est])
     after = th[t >= 10.0]
     assert np.all(np.abs(after / weight - 1.0) < 0.01), (controller, mass_scale, after[:3])
     assert abs(th[-1] / weight - 1.0) < 0.005
+    if (airframe, controller) == ("tricopter", "pid"):
+        # the loop-shaped gains/tricopter.toml: its vertical velocity integrator (zero at
+        # 1.5 rad/s, ki 12.2/s² against default.toml's 0.5) takes the mass mismatch out
+        # by itself, and the estimator's own convergence is the larger term (measured max
+        # 0.52 → 0.75 mm at −10 %, 0.08 → 0.37 mm at +10 %): both a tenth of the limits
+        for d in (on, off):
+            assert d["hover_altitude_error_max"] < 0.005
+            assert d["hover_altitude_error_rms"] < 0.002
+        return
     # the altitude error with the estimator: a third of the max, a fifth of the rms
     assert on["hover_altitude_error_max"] < off["hover_altitude_error_max"] / 3.0
     assert on["hover_altitude_error_rms"] < off["hover_altitude_error_rms"] / 5.0

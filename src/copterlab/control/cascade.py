@@ -34,7 +34,7 @@ import math
 import numpy as np
 
 from copterlab.airframe.model import IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL
-from copterlab.allocation import allocate_scalar, thrust_to_speed
+from copterlab.allocation import SAT_THRUST, allocate_scalar, thrust_to_speed
 from copterlab.control.hte import (
     HP_ON,
     HP_SIZE,
@@ -233,7 +233,8 @@ def cascade_wrench(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray
         # integrator; the filtered estimate moves by a fraction of a newton a sample, so
         # the thrust does not jump either way
         th = hte_update(C, C_HTE, cs, CS_HTE, x[IDX_VEL + 2], x[IDX_POS + 2],
-                        C[C_PID + 3 * PID_SIZE + PID_DT])
+                        C[C_PID + 3 * PID_SIZE + PID_DT],
+                        (int(cs[CS_FLAGS]) & SAT_THRUST) != 0)
         m = th / g
     qw, qx, qy, qz = x[IDX_QUAT], x[IDX_QUAT + 1], x[IDX_QUAT + 2], x[IDX_QUAT + 3]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_rotmat_scalar(qw, qx, qy, qz)

@@ -154,11 +154,13 @@ def pack_hte(cfg: HoverThrustConfig | None, weight_n: float, dt: float, g: float
 
 @kernel
 def hte_update(C: np.ndarray, po: int, S: np.ndarray, so: int, v_d: float, p_d: float,
-               dt: float) -> float:
+               dt: float, saturated: bool) -> float:
     """One sample of the estimator with parameters at ``C[po:]`` and state at ``S[so:]``:
-    the vertical velocity ``v_d`` and down position ``p_d`` now (NED). Returns the hover
-    thrust the controller should use (N): the estimate, or the nominal weight when off.
-    The caller stores this sample's vertical thrust with :func:`hte_set_thrust`."""
+    the vertical velocity ``v_d`` and down position ``p_d`` now (NED); ``saturated``: the
+    previous sample's thrust was clipped at the rotors' limits, so the thrust that acted
+    was not the one stored, and the sample is not used. Returns the hover thrust the
+    controller should use (N): the estimate, or the nominal weight when off. The caller
+    stores this sample's vertical thrust with :func:`hte_set_thrust`."""
     w0 = C[po + HP_W0]
     if C[po + HP_ON] == 0.0:
         return w0
@@ -174,7 +176,7 @@ def hte_update(C: np.ndarray, po: int, S: np.ndarray, so: int, v_d: float, p_d: 
     tv = S[so + HS_TV]
     a = (v_d - S[so + HS_VD]) / dt
     S[so + HS_VD] = v_d
-    if p_d < S[so + HS_Z0] - C[po + HP_H_AIR] and tv > 0.0:
+    if p_d < S[so + HS_Z0] - C[po + HP_H_AIR] and tv > 0.0 and not saturated:
         g = C[po + HP_G]
         pm = S[so + HS_P] + C[po + HP_Q]
         h = g * tv / (th * th)

@@ -104,7 +104,10 @@ def lqr_step(x: np.ndarray, ref: np.ndarray, C: np.ndarray, cs: np.ndarray, v_bu
     hte = C[LQ_HTE + HP_ON] != 0.0
     sr = 1.0
     if hte:
-        th = hte_update(C, LQ_HTE, cs, LS_HTE, x[IDX_VEL + 2], x[IDX_POS + 2], C[LQ_DT])
+        # its thrust is measured from the rotor speeds (hte_set_thrust below), which a
+        # clipped throttle does not falsify: every sample is used
+        th = hte_update(C, LQ_HTE, cs, LS_HTE, x[IDX_VEL + 2], x[IDX_POS + 2], C[LQ_DT],
+                        False)
         sr = math.sqrt(th / C[LQ_HTE + HP_W0])
         s_now = 0.0
         s_trim = 0.0
