@@ -35,10 +35,13 @@ def test_export_then_import_through_the_cli(tmp_path):
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["file"] == str(out) and d["parameters"]["FRAME_CLASS"] == 7
-    # copterlab's roll-rate I is below ArduPilot's documented minimum: a warning, written
-    assert "warning: ATC_RAT_RLL_I" in r.stderr
+    # the tricopter's loop-shaped velocity loops (gains/tricopter.toml: I 3.26 and
+    # 12.2 1/s², vertical P 8.15 1/s) are above ArduPilot's documented maxima: warnings,
+    # written
+    assert "warning: PSC_VELXY_I" in r.stderr
     export_warnings = _warnings(r.stderr)
-    assert [w.split(" = ")[0] for w in export_warnings] == ["ATC_RAT_RLL_I"]
+    assert [w.split(" = ")[0] for w in export_warnings] == ["PSC_VELXY_I", "PSC_VELZ_P",
+                                                            "PSC_VELZ_I"]
     text = out.read_text()
     assert "FRAME_CLASS,7\n" in text and "SERVO7_FUNCTION,39\n" in text
     r = _cli("params", "export", "--format", "px4", "--out", str(out))
@@ -58,13 +61,16 @@ def test_export_then_import_through_the_cli(tmp_path):
     r = _cli("params", "import", str(out), "--airframe", "tricopter", "--out", str(g),
              "--strict-ranges")
     assert r.returncode == 2
-    assert "ATC_RAT_RLL_I" in _one_line_error(r) and not g.exists()
+    assert "PSC_VELXY_I" in _one_line_error(r) and not g.exists()
     # --allow-out-of-range, the old way to read it, still runs (it is the default now)
     r = _cli("params", "import", str(out), "--airframe", "tricopter", "--out", str(g),
              "--allow-out-of-range", "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
-    assert d["gains"]["rate"][0]["kp"] == pytest.approx(30.0, rel=1e-6)
+    from copterlab.control.config import load_gains
+
+    kp = load_gains("tricopter").rate[0].kp  # the shipped gains/tricopter.toml's
+    assert d["gains"]["rate"][0]["kp"] == pytest.approx(kp, rel=1e-6)
     assert g.read_text().startswith("# imported by copterlab params import")
     r = _cli("margins", "tricopter", "--gains", str(g), "--json")
     assert r.returncode == 0, r.stderr
@@ -77,7 +83,7 @@ def _warnings(stderr: str) -> list[str]:
     out = []
     for ln in stderr.splitlines():
         if ln.startswith("copterlab: warning: "):
-            out.append(ln.removeprefix("copterlab: warning: ").rsplit(" (", 1)[0])
+            out.append(ln.removeprefix("copterlab: warning: ").split(" (", 1)[0])
     return out
 
 

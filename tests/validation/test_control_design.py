@@ -415,7 +415,7 @@ def test_shipped_tricopter_gains_are_the_tuners_output(tmp_path):
     pkg = resources.files("copterlab.control") / "gains"
     header = [ln[2:] for ln in (pkg / "tricopter.toml").read_text().splitlines()
               if ln.startswith("# copterlab tune ")]
-    assert len(header) == 6
+    assert len(header) == 5
     last = None
     for cmd in header:
         a = shlex.split(cmd)[2:]

@@ -97,7 +97,12 @@ def _set_outer(g, axis: str, kp: float):
         v[k] = kp
         return replace(g, att_kp=tuple(v))
     v = list(g.pos_kp)
-    v[k] = kp
+    if axis in ("north", "east"):
+        # one horizontal position gain, as the shared [velocity.horizontal] PID and as
+        # both autopilots have it (PSC_POSXY_P, MPC_XY_P): a design sets north and east
+        v[0] = v[1] = kp
+    else:
+        v[k] = kp
     return replace(g, pos_kp=tuple(v))
 
 
