@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -62,14 +63,6 @@ def test_altitude_step(preset, controller):
     assert r.metrics["overshoot_pct"] < 10.0
 
 
-_RAMP = pytest.mark.xfail(strict=True, reason=(
-    "the tricopter's PID: held at 10° the rotor drag and flapped-back thrust make a "
-    "moment that grows with the speed, fastest in the first second (the attitude error "
-    "of the P attitude loop grows 1.4°/s there); the attitude integrator at a third of "
-    "the 5.8 rad/s attitude crossover takes it out by 1.3–4 s, not within the 0.68 s "
-    "(docs/control.md)"))
-
-
 def holding_error(r) -> float:
     """Largest |target − attitude| from the settling time to 3 s after it (rad)."""
     ts = r.metrics["settling_time_s"]
@@ -81,13 +74,11 @@ def holding_error(r) -> float:
 @pytest.mark.parametrize("aero", ["on", "off"])
 @pytest.mark.parametrize("controller", CONTROLLERS)
 @pytest.mark.parametrize("axis", ["roll", "pitch"])
-def test_attitude_step(preset, controller, axis, aero, request):
+def test_attitude_step(preset, controller, axis, aero):
     """10°: settles within max(0.5 s, 8 motor time constants), overshoot < 15 %, holding
     error ≤ 0.2° from the settling time to 3 s after. With aero on the attitude
     integrators (the cascade's in attitude mode, the LQR's roll and pitch integrals) hold
     it against the speed-dependent moment."""
-    if aero == "on" and controller == "pid" and preset.name == "tricopter":
-        request.applymarker(_RAMP)
     limit = max(0.5, 8.0 * motor_time_constant(preset))
     af = preset if aero == "on" else rigid(preset)
     r = step_response(af, axis, controller=controller, linear=False)
@@ -134,20 +125,14 @@ def _prediction_error(r) -> float:
     return float(np.max(np.abs(r.response - lin)) / abs(r.size))
 
 
-_SETTLE = pytest.mark.xfail(strict=True, reason=(
-    "the LQR altitude steps: 2.2 % (tricopter), 3.3 % (quad). The battery drift is gone "
-    "(bus-voltage compensation, test_lqr_bus_voltage_compensation); what is left is the "
-    "unstepped hover's own 0.2–0.3 mm settle in the first second, which the linear model "
-    "(about the trim) does not have; not found yet"))
-
-
 @pytest.mark.parametrize("name,controller,axis", [
-    pytest.param(n, c, a, marks=_SETTLE if (c, a) == ("lqr", "altitude") else ())
-    for n in PRESETS for c in CONTROLLERS for a in SMALL])
+    (n, c, a) for n in PRESETS for c in CONTROLLERS for a in SMALL])
 def test_linear_prediction_of_small_steps(name, controller, axis):
     """1 cm of altitude or north, 0.5° of roll: the nonlinear response and the step
     response of the discrete closed-loop linearization agree within 2 % of the step at
-    every sample. Measured ≤ 0.2 %, except the LQR altitude steps (strict xfail)."""
+    every sample. The LQR is designed about the trim the step starts from (hover at 1 m,
+    in ground effect); about the free-air trim its altitude steps were off by 2.2 %
+    (tricopter) and 3.3 % (quad), the unstepped hover's own 0.2–0.3 mm climb."""
     af = load_airframe(name)
     r = step_response(af, axis, controller=controller, size=SMALL[axis], linear=True)
     assert r.status == "ok"
@@ -158,11 +143,11 @@ def test_linear_prediction_of_small_steps(name, controller, axis):
 
 def test_lqr_bus_voltage_compensation(preset):
     """The LQR scales its throttles by V_trim / V_bus (PX4's MC_BAT_SCALE_EN): as the
-    LiPo drains in an unstepped 6 s hover the altitude moves less than 0.02 mm from 2 s
-    to the end (measured 0.008 mm tricopter, 0.012 mm quad); with the compensation off
-    (LQ_V_TRIM = 0) the same run sinks more than 0.1 mm (0.68 mm, 0.22 mm): the drift the
-    linear prediction used to miss. (The first second's 0.2–0.3 mm settle is the trim's
-    own, no drift.)"""
+    LiPo drains in an unstepped 6 s hover the altitude moves less than 0.02 mm over the
+    whole run (measured 0.0002 mm tricopter, 0.00006 mm quad: the LQR is designed about
+    the 1 m trim the run starts from; about the free-air trim the first second climbed
+    0.2–0.3 mm); with the compensation off (LQ_V_TRIM = 0) the same run sinks more than
+    0.1 mm (1.16 mm, 0.29 mm): the drift the linear prediction used to miss."""
     trim0 = hover_trim(preset, altitude_m=1.0)
     ref0, mode0, _, _ = step_reference("altitude", 1e-12, trim0)
     drift = {}
@@ -172,7 +157,7 @@ def test_lqr_bus_voltage_compensation(preset):
             ctrl.params[LQ_V_TRIM] = 0.0
         res = simulate_closed_loop(preset, hold_reference(ref0), 6.0, controller=ctrl,
                                    x0=trim0.state(altitude_m=1.0), u0=trim0.inputs)
-        h = res.altitude_m[res.time_s >= 2.0]
+        h = res.altitude_m
         drift[comp] = float(np.max(np.abs(h - h[0])))
     assert drift[True] < 2e-5 and drift[False] > 1e-4
     trim = hover_trim(preset)
@@ -413,3 +398,42 @@ def test_lqr_closed_loop_is_stable(name):
     ts = 1.0 / ctrl.rate_hz
     assert math.isclose(math.log(rho) / ts, eig[:, 0].max(), rel_tol=0.05)
 
+
+
+# ---------------------------------------------------------------------------
+# the shipped tricopter gains are the loop-shaping tuner's
+def test_shipped_tricopter_gains_are_the_tuners_output(tmp_path):
+    """gains/tricopter.toml is what the `copterlab tune` chain in its header writes (run
+    again here, each step from the last one's file), to 1e-9; tricopter-as-published
+    flies the same file (gains/aliases.toml), not a copy."""
+    import shlex
+    from importlib import resources
+
+    from copterlab.control.config import gains_preset
+    from copterlab.tasks.design import tune
+
+    pkg = resources.files("copterlab.control") / "gains"
+    header = [ln[2:] for ln in (pkg / "tricopter.toml").read_text().splitlines()
+              if ln.startswith("# copterlab tune ")]
+    assert len(header) == 5
+    last = None
+    for cmd in header:
+        a = shlex.split(cmd)[2:]
+        opt = dict(zip(a[1::2], a[2::2], strict=True))
+        start = opt["--gains"]
+        gains = (pkg / "default.toml" if start.endswith("control/gains/default.toml")
+                 else tmp_path / start)
+        assert last is None or gains == last  # each step starts from the last one's file
+        last = tmp_path / Path(opt["--out"]).name
+        tune(axis=a[0], airframe=opt["--airframe"], method=opt["--method"],
+             crossover=float(opt["--crossover"]), phase_margin=float(opt["--phase-margin"]),
+             gains=Path(str(gains)), out=last)
+    got, shipped = load_gains("tricopter", last), load_gains("tricopter")
+    flat = lambda g: np.array(  # noqa: E731
+        [*g.pos_kp, *g.att_kp, *g.att_ki,
+         *(v for p in (*g.vel, *g.rate) for v in (p.kp, p.ki, p.kd, p.derivative_filter_s))])
+    assert np.allclose(flat(got), flat(shipped), rtol=1e-9, atol=0.0)
+    assert got.source == shipped.source
+    assert gains_preset("tricopter-as-published") == "tricopter"
+    assert load_gains("tricopter-as-published") == shipped
+    assert gains_preset("quad-x-f450") == "quad-x-f450"
