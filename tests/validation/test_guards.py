@@ -58,6 +58,13 @@ from copterlab.sim.flights.flight import (
 YANG = preset_path("tricopter-yang2014").read_text(encoding="utf-8")
 TRICOPTER = preset_path("tricopter").read_text(encoding="utf-8")
 GAINS = (resources.files("copterlab.control") / "gains" / "default.toml").read_text()
+# The guard scenarios below were set up on the cascade without the hover-thrust estimator
+# (issue 31 turned it on by default): it rescales the thrust as a chaotic or tipping motion
+# develops and so changes which guard ends it, not whether the guards work. They fly the
+# shipped gains with the estimator off, said where used.
+GAINS_NO_HTE = GAINS.replace("[hover_thrust]\nenabled = true",
+                             "[hover_thrust]\nenabled = false")
+assert GAINS_NO_HTE != GAINS
 
 FLYAWAY_MISSION = """
 name = "runaway"
@@ -135,7 +142,8 @@ def files(tmp_path_factory) -> dict[str, Path]:
             "[contact]\n", "[contact]\nbody_points_m = []\n"),
         "prop-9000rpm.toml": _replace(TRICOPTER, "pitch_in = 4.5\n",
                                        "pitch_in = 4.5\nmax_speed_rpm = 9000.0\n"),
-        "huge-gains.toml": _replace(_replace(GAINS, "[rate.roll]\nkp = 30.0",
+        "no-hte.toml": GAINS_NO_HTE,
+        "huge-gains.toml": _replace(_replace(GAINS_NO_HTE, "[rate.roll]\nkp = 30.0",
                                              "[rate.roll]\nkp = 3000.0"),
                                     "[rate.pitch]\nkp = 30.0", "[rate.pitch]\nkp = 3000.0")
         .replace("out_limit = 200.0", "out_limit = 1e6"),
@@ -270,7 +278,8 @@ def test_tipping_over_near_the_ground_is_a_crash(files):
     from copterlab.dynamics import body_penetration, pack_params
 
     a = load_airframe(files["slow-motors.toml"])
-    f = fly_mission(a, load_mission("hover"))
+    g0 = load_gains(a, files["no-hte.toml"])  # the scenario without the estimator (above)
+    f = fly_mission(a, load_mission("hover"), gains=g0)
     assert f.exit_status == "crashed"
     assert "rotor hub or the body touched the ground" in f.info["guard"]["detail"]
     x = f.result.states[-1]  # the log ends at the guard's sample
@@ -280,7 +289,7 @@ def test_tipping_over_near_the_ground_is_a_crash(files):
     assert cos_tilt > math.cos(FLIP_TILT_RAD)  # not upside down
     assert -x[IDX_POS + 2] < 1.0  # near the ground
     no_body = replace(a, contact=replace(a.contact, body_points_m=()))
-    g = fly_mission(no_body, load_mission("hover"))
+    g = fly_mission(no_body, load_mission("hover"), gains=g0)
     # only the gear can then touch: the guard, checked every step, sees the gear hit the
     # ground descending at 1.32 m/s, after the hub contact
     assert g.exit_status == "crashed" and "m/s descending" in g.info["guard"]["detail"]
@@ -361,7 +370,7 @@ def test_huge_gains_from_a_gains_file_end_the_flight(files):
     it turned over after about two minutes. Either way the flight is never reported as
     a pass, and the oscillation never goes quiet after take-off."""
     a = load_airframe("tricopter")
-    g = load_gains(a, files["huge-gains.toml"])
+    g = load_gains(a, files["huge-gains.toml"])  # default.toml's, estimator off (above)
     for af, aero in ((a, True), (dataclasses.replace(a, aero=Aero()), False)):
         f = fly_mission(af, load_mission("hover"), gains=g)
         tilt = np.degrees(np.arccos(np.clip(np.cos(f.result.euler_rad[:, 0])
