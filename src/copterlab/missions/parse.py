@@ -210,19 +210,28 @@ MAX_ACCEL_BIAS_M_S2 = 9.80665
 
 
 
-def _segment(item: object, i: int, file: str | None) -> Segment:
-    prefix = f"segments.{i}"
+def _choice(item: object, prefix: str, key: str, choices, what: str,
+            file: str | None) -> str:
+    """The value of ``key`` in the table ``item`` (an array entry at ``prefix``), one of
+    ``choices``: a MissionError naming ``prefix.key`` when the entry is not a table, the
+    key is missing, or its value is not one of them (with the closest as a hint)."""
     if not isinstance(item, Mapping):
         raise MissionError(prefix, f"expected a table, got {type_name(item)}", file=file)
-    if "kind" not in item:
-        raise MissionError(f"{prefix}.kind", "missing required value (one of "
-                           f"{', '.join(SEGMENT_KINDS)})", file=file)
-    kind = item["kind"]
-    if not isinstance(kind, str) or kind not in SEGMENT_KINDS:
-        close = difflib.get_close_matches(str(kind), list(SEGMENT_KINDS), n=1)
+    if key not in item:
+        raise MissionError(f"{prefix}.{key}", "missing required value (one of "
+                           f"{', '.join(choices)})", file=file)
+    value = item[key]
+    if not isinstance(value, str) or value not in choices:
+        close = difflib.get_close_matches(str(value), list(choices), n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise MissionError(f"{prefix}.kind", f"unknown segment kind {kind!r} (one of "
-                           f"{', '.join(SEGMENT_KINDS)}{hint})", file=file)
+        raise MissionError(f"{prefix}.{key}", f"unknown {what} {value!r} (one of "
+                           f"{', '.join(choices)}{hint})", file=file)
+    return value
+
+
+def _segment(item: object, i: int, file: str | None) -> Segment:
+    prefix = f"segments.{i}"
+    kind = _choice(item, prefix, "kind", SEGMENT_KINDS, "segment kind", file)
     t = _Table(item, prefix, file, _SEG_KEYS[kind])
     if kind == "takeoff":
         return Takeoff(altitude_m=t.length("altitude_m"),
@@ -275,17 +284,7 @@ def _segment(item: object, i: int, file: str | None) -> Segment:
 
 def _fault(item: object, i: int, file: str | None) -> Fault:
     prefix = f"faults.{i}"
-    if not isinstance(item, Mapping):
-        raise MissionError(prefix, f"expected a table, got {type_name(item)}", file=file)
-    if "sensor" not in item:
-        raise MissionError(f"{prefix}.sensor", "missing required value (one of "
-                           f"{', '.join(FAULT_KINDS)})", file=file)
-    sensor = item["sensor"]
-    if not isinstance(sensor, str) or sensor not in FAULT_KINDS:
-        close = difflib.get_close_matches(str(sensor), list(FAULT_KINDS), n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise MissionError(f"{prefix}.sensor", f"unknown sensor {sensor!r} (one of "
-                           f"{', '.join(FAULT_KINDS)}{hint})", file=file)
+    sensor = _choice(item, prefix, "sensor", FAULT_KINDS, "sensor", file)
     kinds = FAULT_KINDS[sensor]
     t = _Table(item, prefix, file, _FAULT_KEYS[sensor])
     kind = t.string("kind")
