@@ -570,10 +570,12 @@ def _estimate(run: _Run) -> dict | None:
     shape of the truth's; None for a run on the true state."""
     if not run.has(*_EST):
         return None
-    from copterlab.frames import euler_to_quat
+    from scipy.spatial.transform import Rotation
 
     e = run.vec(*_EST)
-    q = np.array([euler_to_quat(r, p_, y) for r, p_, y in e[:, 6:9]]).reshape(-1, 4)
+    # ZYX (yaw, pitch, roll), body FRD → world NED; scipy's x y z w to scalar first
+    xyzw = Rotation.from_euler("ZYX", e[:, 8:5:-1]).as_quat() if run.n else np.zeros((0, 4))
+    q = np.ascontiguousarray(np.roll(xyzw, 1, axis=1))
     vel = e[:, 3:6]
     return {"pos": e[:, 0:3], "vel": vel, "acc": _derivative(vel, run.t), "omega": e[:, 9:12],
             "q": q, "yaw": e[:, 8]}
